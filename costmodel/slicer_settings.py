@@ -4,13 +4,22 @@
 every value the profile knows replaced), so ``prusa-slicer --export-gcode --load X.ini mesh.stl`` slices
 with the same settings the cost model assumed: supports on, automatic, ``support_style`` (grid by default).
 ``to_curaengine_settings(profile)`` gives leaf settings for ``CuraEngine slice -j fdmprinter.def.json
--s key=value ...``.
+-s key=value ...``. CuraEngine never evaluates the ``value`` formulas of Cura's definitions (the Cura
+front end does), so a setting we do not pass keeps its ``default_value`` even when it derives from one we
+do (``support_wall_count`` is 1 by default, 0 by formula for line support; ``support_roof_pattern`` stays
+concentric). :func:`resolve_cura_settings` evaluates every formula with our leaf values the way the front
+end would, and the slicer is given all of them.
 """
 from __future__ import annotations
 
+import ast
+import json
+import math
+import os
 from importlib import resources
 
 from costmodel.profiles import PrinterProfile
+from costmodel.support import CONTACT_MARGIN_MM, FIRST_LAYER_DENSITY
 
 _PS_FLAVORS = {"marlin": "marlin", "marlin2": "marlin2", "marlinlegacy": "marlin", "reprap": "reprap",
                "reprapfirmware": "reprapfirmware", "klipper": "marlin2", "repetier": "repetier",
@@ -144,6 +153,7 @@ _CURA_INFILL = {"gyroid": "gyroid", "grid": "grid", "rectilinear": "lines", "ali
                 "line": "lines", "triangles": "triangles", "stars": "triangles", "cubic": "cubic",
                 "honeycomb": "cubic", "3dhoneycomb": "cubic", "concentric": "concentric",
                 "adaptivecubic": "cubicsubdiv", "supportcubic": "cubicsubdiv", "lightning": "lightning"}
+_CURA_SUPPORT_PATTERN = {"rectilinear": "zigzag", "rectilinear-grid": "grid", "honeycomb": "grid"}
 _CURA_FLAVOR = {"reprap": "RepRap (RepRap)", "reprapfirmware": "RepRap (RepRap)", "griffin": "Griffin",
                 "ultigcode": "UltiGCode", "makerware": "MakerBot", "repetier": "Repetier"}
 
@@ -157,6 +167,7 @@ def to_curaengine_settings(profile: PrinterProfile) -> dict[str, str]:
         raise TypeError(f"expected a PrinterProfile, got {type(profile).__name__}")
     p = profile
     sup_w = p.support_extrusion_width_mm
+    sup_w0 = sup_w * p.first_layer_extrusion_width_mm / p.extrusion_width_mm  # Cura's first-layer factor
     n_int = int(p.support_interface_layers)
     n_bot = int(p.support_bottom_interface_layers_effective)
     s = {
@@ -172,9 +183,22 @@ def to_curaengine_settings(profile: PrinterProfile) -> dict[str, str]:
         "infill_pattern": _CURA_INFILL.get(p.infill_pattern, "grid"),
         "support_enable": p.support_enabled, "support_type": "buildplate" if p.support_on_build_plate_only else "everywhere",
         "support_angle": 90.0 - p.effective_threshold_deg,
-        "support_pattern": "grid" if p.support_pattern == "rectilinear-grid" else "lines",
+        # PrusaSlicer's rectilinear base support is lines joined along the island outline: Cura's zigzag
+        "support_pattern": _CURA_SUPPORT_PATTERN.get(p.support_pattern, "zigzag"), "support_connect_zigzags": True,
+        # PrusaSlicer grows every contact area SUPPORT_MATERIAL_MARGIN into free space before projecting it
+        # down (the cost model's CONTACT_MARGIN_MM): Cura's horizontal expansion of the support areas
+        "support_offset": CONTACT_MARGIN_MM,
         "support_line_distance": p.support_spacing_mm + sup_w,
-        "support_initial_layer_line_distance": p.support_spacing_mm + sup_w,
+        # PrusaSlicer prints the first support layer at raft_first_layer_density (the cost model's
+        # FIRST_LAYER_DENSITY); Cura's first-layer lines are line_width * initial_layer_line_width_factor wide
+        "support_initial_layer_line_distance": sup_w0 / FIRST_LAYER_DENSITY if FIRST_LAYER_DENSITY
+        else p.support_spacing_mm + sup_w,
+        # PrusaSlicer semantics: a sheath is the only support wall, the xy gap holds under overhangs
+        # too, no towers under small overhangs, interfaces however small
+        "support_wall_count": 1 if p.support_with_sheath else 0,
+        "support_xy_overrides_z": "xy_overrides_z",
+        "support_use_towers": False,
+        "minimum_interface_area": 0.0,
         "support_z_distance": p.support_top_contact_mm, "support_top_distance": p.support_top_contact_mm,
         "support_bottom_distance": p.support_bottom_contact_mm or p.support_top_contact_mm,
         "support_xy_distance": p.support_xy_gap_mm,
@@ -218,3 +242,125 @@ def _cura_str(v) -> str:
     if isinstance(v, float):
         return _num(v)
     return str(v)
+
+
+# -- Cura's ``value`` formulas ---------------------------------------------------------------------------
+_FORMULA_BUILTINS = {"max": max, "min": min, "sum": sum, "any": any, "all": all, "abs": abs, "round": round,
+                     "int": int, "float": float, "str": str, "bool": bool, "len": len, "map": map, "list": list,
+                     "math": math, "True": True, "False": False, "None": None}
+
+
+def _flatten_definition(doc: dict, out: dict[str, dict]) -> None:
+    def walk(node: dict) -> None:
+        for key, child in (node.get("children") or {}).items():
+            out[key] = child
+            walk(child)
+
+    for category in (doc.get("settings") or {}).values():
+        walk(category)
+
+
+def _parse_cura(text: str, kind: str | None):
+    """A ``-s`` string as the Python value Cura's formulas see (by the setting's ``type``)."""
+    t = str(text).strip()
+    if kind == "bool":
+        return t.lower() in ("true", "1", "yes", "on")
+    if kind in ("int", "extruder", "optional_extruder"):
+        return int(float(t))
+    if kind == "float":
+        return float(t)
+    if kind and kind.startswith("["):
+        return ast.literal_eval(t) if t else []
+    return t
+
+
+def _format_cura(value, kind: str | None) -> str:
+    if kind == "bool" or isinstance(value, bool):
+        return "true" if value else "false"
+    if kind in ("int", "extruder", "optional_extruder"):
+        return str(int(round(float(value))))
+    if kind == "float":
+        return _num(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(str(v) for v in value) + "]"
+    return str(value)
+
+
+def resolve_cura_settings(leaf: dict[str, str], definition_files) -> dict[str, str]:
+    """``leaf`` plus every formula setting of Cura's definitions evaluated on top of it (``-s`` strings).
+
+    leaf : {key: str} (e.g. :func:`to_curaengine_settings`); definition_files : paths of
+    ``fdmprinter.def.json`` (and ``fdmextruder.def.json``). A setting with a ``value`` formula that
+    ``leaf`` does not fix gets the formula's result (``extruderValue``/``resolveOrValue`` read the one
+    extruder). Settings without a formula keep their ``default_value``, which CuraEngine reads itself,
+    and are not returned. A formula that cannot be evaluated is left out (its default stays).
+    """
+    if isinstance(definition_files, (str, os.PathLike)):
+        definition_files = [definition_files]
+    nodes: dict[str, dict] = {}
+    for path in definition_files:
+        with open(path, encoding="utf-8") as fh:
+            _flatten_definition(json.load(fh), nodes)
+    return _resolve_impl({str(k): str(v) for k, v in leaf.items()}, nodes)
+
+
+def _resolve_impl(leaf: dict[str, str], nodes: dict[str, dict]) -> dict[str, str]:
+    cache: dict[str, object] = {}
+    busy: set[str] = set()
+    failed: set[str] = set()
+
+    def default(key: str):
+        node = nodes[key]
+        v = node.get("default_value")
+        if node.get("type") in ("int", "extruder", "optional_extruder") and isinstance(v, str):
+            try:
+                return int(float(v))
+            except ValueError:
+                return v
+        return v
+
+    def value(key: str):
+        if key in cache:
+            return cache[key]
+        if key not in nodes:
+            raise NameError(key)
+        node = nodes[key]
+        if key in leaf:
+            out = _parse_cura(leaf[key], node.get("type"))
+        elif "value" in node and key not in busy:
+            busy.add(key)
+            try:
+                out = evaluate(str(node["value"]))
+            except Exception:  # noqa: BLE001 - a formula we cannot evaluate keeps Cura's default
+                failed.add(key)
+                out = default(key)
+            finally:
+                busy.discard(key)
+        else:
+            out = default(key)
+        cache[key] = out
+        return out
+
+    funcs = {"extruderValue": lambda _extruder, key: value(key), "extruderValues": lambda key: [value(key)],
+             "resolveOrValue": value, "defaultExtruderPosition": lambda: "0",
+             "anyExtruderWithMaterial": lambda key: "0", "anyExtruderNrWithOrDefault": lambda key: 0,
+             "valueFromContainer": lambda key, _index=0: value(key), "extruderValueFromContainer":
+             lambda _extruder, key, _index=0: value(key)}
+
+    def evaluate(expr: str):
+        tree = ast.parse(expr, mode="eval")
+        names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+        scope = {"__builtins__": {}, **_FORMULA_BUILTINS, **funcs}
+        for name in names:
+            if name in nodes:
+                scope[name] = value(name)
+        return eval(compile(tree, "<cura formula>", "eval"), scope)  # noqa: S307 - Cura's own definitions
+
+    out = dict(leaf)
+    for key, node in nodes.items():
+        if key in leaf or "value" not in node:
+            continue
+        v = value(key)
+        if key not in failed:
+            out[key] = _format_cura(v, node.get("type"))
+    return out

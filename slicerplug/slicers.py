@@ -149,10 +149,7 @@ def slicer_command(tool: SlicerTool, stl: str, gcode: str, settings_file: str | 
     if tool.kind is SlicerKind.PRUSASLICER:
         return [tool.executable, "--export-gcode", "--load", str(settings_file), "--support-material",
                 "-o", str(gcode), str(stl)]
-    from costmodel.slicer_settings import to_curaengine_settings
-
-    settings = to_curaengine_settings(profile)
-    settings["support_enable"] = "true"
+    settings = cura_settings(tool, profile)
     pairs: list[str] = []
     for k, v in settings.items():
         pairs += ["-s", f"{k}={v}"]
@@ -160,6 +157,19 @@ def slicer_command(tool: SlicerTool, stl: str, gcode: str, settings_file: str | 
     # material_diameter 2.85), then the mesh: centred and dropped on the bed like PrusaSlicer does.
     return [tool.executable, "slice", "-j", str(Path(tool.definitions) / "fdmprinter.def.json"), *pairs,
             "-e0", *pairs, "-l", str(stl), "-s", "center_object=true", "-o", str(gcode)]
+
+
+def cura_settings(tool: SlicerTool, profile: PrinterProfile) -> dict[str, str]:
+    """Every ``-s`` setting CuraEngine gets for ``profile`` (supports on): our leaf settings plus each
+    formula of Cura's definitions evaluated on them (:func:`costmodel.slicer_settings.resolve_cura_settings`)."""
+    from costmodel.slicer_settings import resolve_cura_settings, to_curaengine_settings
+
+    leaf = to_curaengine_settings(profile)
+    leaf["support_enable"] = "true"
+    files = [Path(tool.definitions) / "fdmprinter.def.json"]
+    if tool.extruders and (Path(tool.extruders) / "fdmextruder.def.json").is_file():
+        files.append(Path(tool.extruders) / "fdmextruder.def.json")
+    return resolve_cura_settings(leaf, files)
 
 
 def write_settings(tool: SlicerTool, profile: PrinterProfile, folder: str | os.PathLike) -> str | None:

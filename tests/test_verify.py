@@ -233,3 +233,69 @@ def test_model_input_decomposes_first(tmp_path, monkeypatch, capsys):
     assert calls == [(str(model), str(tmp_path / "out"), 300)]
     assert doc["complete"] and doc["measured_saving"] is None
     assert (tmp_path / "out" / "verify.json").is_file()
+
+
+# -- the profile as CuraEngine settings ------------------------------------------------------------------
+def test_cura_settings_follow_profile():
+    from costmodel.profiles import load_profile
+    from costmodel.slicer_settings import to_curaengine_settings
+    from costmodel.support import CONTACT_MARGIN_MM, FIRST_LAYER_DENSITY
+
+    prof = load_profile(None, overrides=["layer_height_mm=0.3", "support_threshold_deg=55"])
+    s = to_curaengine_settings(prof)
+    assert float(s["support_angle"]) == pytest.approx(35.0)  # Cura measures from the vertical
+    auto = to_curaengine_settings(prof.replace(support_threshold_deg=0.0))
+    assert float(auto["support_angle"]) == pytest.approx(90.0 - prof.auto_threshold_deg, abs=1e-4)
+    assert float(auto["support_angle"]) == pytest.approx(90.0 - np.degrees(np.arctan2(0.3, 0.225)), abs=1e-4)
+    # PrusaSlicer semantics: no wall unless a sheath, xy gap everywhere, no towers, contact margin, zigzag lines
+    assert s["support_wall_count"] == "0" and s["support_xy_overrides_z"] == "xy_overrides_z"
+    assert s["support_use_towers"] == "false" and s["support_pattern"] == "zigzag"
+    assert float(s["support_offset"]) == pytest.approx(CONTACT_MARGIN_MM)
+    assert to_curaengine_settings(prof.replace(support_with_sheath=True))["support_wall_count"] == "1"
+    assert to_curaengine_settings(prof.replace(support_pattern="rectilinear-grid"))["support_pattern"] == "grid"
+    # base lines: spacing + width apart; first layer at PrusaSlicer's first-layer density
+    assert float(s["support_line_distance"]) == pytest.approx(prof.support_spacing_mm + prof.support_extrusion_width_mm)
+    w0 = prof.support_extrusion_width_mm * prof.first_layer_extrusion_width_mm / prof.extrusion_width_mm
+    assert float(s["support_initial_layer_line_distance"]) == pytest.approx(w0 / FIRST_LAYER_DENSITY, rel=1e-5)
+    assert float(s["support_xy_distance"]) == pytest.approx(prof.support_xy_gap_mm)
+
+
+def test_resolve_cura_formulas(tmp_path):
+    """Formulas evaluated on our leaf values, as the Cura front end would (CuraEngine never does)."""
+    from costmodel.slicer_settings import resolve_cura_settings
+
+    defs = {"settings": {"support": {"children": {
+        "pat": {"type": "enum", "default_value": "lines"},
+        "width": {"type": "float", "default_value": 0.4, "children": {
+            "roof_width": {"type": "float", "default_value": 0.4, "value": "extruderValue(0, 'width')"}}},
+        "walls": {"type": "int", "default_value": 1, "value": "1 if pat == 'grid' else 0"},
+        "thick": {"type": "float", "default_value": 0.1, "value": "resolveOrValue('width') * 2"},
+        "angles": {"type": "[int]", "default_value": "[ ]", "value": "[0, 90] if walls else []"},
+        "on": {"type": "bool", "default_value": False, "value": "any(extruderValues('walls'))"},
+        "broken": {"type": "float", "default_value": 3.0, "value": "no_such_function(1)"},
+        "plain": {"type": "float", "default_value": 7.0}}}}}
+    path = tmp_path / "fdmprinter.def.json"
+    path.write_text(json.dumps(defs))
+    out = resolve_cura_settings({"width": "0.36", "pat": "zigzag"}, path)
+    assert out == {"width": "0.36", "pat": "zigzag", "roof_width": "0.36", "walls": "0", "thick": "0.72",
+                   "angles": "[]", "on": "false"}  # broken keeps its default (left out), plain needs nothing
+    grid = resolve_cura_settings({"pat": "grid", "walls": "2"}, [path])
+    assert grid["walls"] == "2" and grid["angles"] == "[0, 90]" and grid["on"] == "true"  # leaf wins
+
+
+@needs_cura
+def test_cura_command_resolves_leaked_defaults():
+    """fdmprinter's default_value leaks (support_wall_count 1, concentric roofs) are replaced by formulas."""
+    from slicerplug.slicers import cura_settings, slicer_command
+
+    prof = _profile()
+    tool = find_slicer("curaengine")
+    s = cura_settings(tool, prof)
+    assert s["support_enable"] == "true" and s["support_wall_count"] == "0"
+    assert s["support_roof_pattern"] == "lines" and s["support_bottom_pattern"] == "lines"
+    assert float(s["support_roof_line_width"]) == pytest.approx(prof.support_extrusion_width_mm)
+    assert float(s["support_infill_sparse_thickness"]) == pytest.approx(prof.layer_height_mm)
+    assert float(s["speed_support_roof"]) == pytest.approx(prof.support_interface_speed_mm_s)
+    argv = slicer_command(tool, "in.stl", "out.gcode", None, prof)
+    assert f"support_angle={s['support_angle']}" in argv and "support_wall_count=0" in argv
+    assert argv.count("-e0") == 1 and argv[-1] == "out.gcode"
