@@ -8,6 +8,7 @@ into ``OUT`` at the end, ``summary.json`` last, so a reader never sees half a re
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from .decompose.pipeline import Decomposition, Params, decompose
@@ -18,15 +19,33 @@ from .shape import Shape, load_shape
 
 def decompose_file(input_path: str | Path, out_dir: str | Path, *, params: Params = Params(),
                    export: bool = True, connectors: str = "pins", profile=None, rank: str | None = None,
-                   picture: bool = True, progress: Reporter | None = None) -> dict:
-    """Decompose ``input_path`` into ``out_dir``; returns the summary document."""
+                   picture: bool = True, strict_pyramidal: bool = False,
+                   progress: Reporter | None = None) -> dict:
+    """Decompose ``input_path`` into ``out_dir``; returns the summary document.
+
+    3D meshes also get the slope-aware covers (issue 5 item 5) with the printable slope of
+    ``profile`` unless ``strict_pyramidal`` or ``params.slope_deg`` is set.
+    """
     progress = progress or Silent()
     t0 = time.perf_counter()
     progress.stage("loading")
     shape = load_shape(input_path)
+    params = slope_params(params, shape.dimension, profile=profile, strict_pyramidal=strict_pyramidal)
     decomp = decompose(shape, params, progress=progress)
     return write_result(decomp, out_dir, params=params, export=export, connectors=connectors,
                         profile=profile, rank=rank, picture=picture, progress=progress, t0=t0)
+
+
+def slope_params(params: Params, dimension: int, *, profile=None, strict_pyramidal: bool = False) -> Params:
+    """``params`` with ``slope_deg`` from the profile's support threshold (3D, unless strict or already set)."""
+    if strict_pyramidal:
+        return replace(params, slope_deg=None)
+    if dimension != 3 or params.slope_deg is not None:
+        return params
+    from costmodel.profiles import PrinterProfile, load_profile
+
+    prof = profile if isinstance(profile, PrinterProfile) else load_profile(profile)
+    return replace(params, slope_deg=float(prof.effective_threshold_deg))
 
 
 def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, export: bool = True,
@@ -38,6 +57,11 @@ def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, 
     progress = progress or Silent()
     shape: Shape = decomp.shape
     out_dir = Path(out_dir)
+    if rank and str(rank) != "pd_score" and shape.dimension == 3 and export:
+        from .decompose.alternatives import pareto_alternatives
+
+        kept = pareto_alternatives(decomp)  # only these are worth cutting and costing
+        decomp = replace(decomp, alternatives=kept, best=kept[0])
     with atomic_dir(out_dir) as tmp:
         exported, polygons = {}, {}
         if shape.dimension == 2:

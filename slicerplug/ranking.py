@@ -113,20 +113,29 @@ def sort_ranked(ranked: list[RankedAlternative], rank: str = "saving_per_part") 
     return sorted(ranked, key=key)
 
 
-_ALT_KEYS = ("part_count", "estimated_saving", "deficit_saving", "pd_score", "k", "pym_threshold", "status", "parts")
+_ALT_KEYS = ("part_count", "estimated_saving", "deficit_saving", "pd_score", "k", "pym_threshold", "status", "source",
+             "parts")
 _EXPORT_PART_KEYS = ("file", "to_print_frame", "volume_mm3", "up_source", "interfaces", "connectors", "plate",
                      "fits_bed")
 
 
+def _surplus_cuts(order: list[int], entries: list[dict], *, keep: int) -> set[int]:
+    """Indices of planar-cut entries ranked below the ``keep`` best planar cuts (``order``: best first)."""
+    cuts = [i for i in order if entries[i].get("source") == "planar_cut"]
+    return set(cuts[keep:])
+
+
 def rank_summary(doc: dict, whole_mesh, out_dir: str | Path, *, profile=None, rank: str = "saving_per_part",
-                 connectors: str = "pins") -> dict:
+                 connectors: str = "pins", keep_cuts: int = 2) -> dict:
     """Cost every alternative of a 3D ``summary.json`` document and put the best one on top.
 
     ``out_dir`` holds the run's ``labels.npz`` (and the exported files of ``doc``'s current best).
     Each alternative gets ``cost`` (whole, per part, totals), ``estimated_saving`` becomes the cost
     model's saving (``deficit_saving`` keeps the paper's eq. 5). When the order changes, the new best
     is exported into ``out_dir`` (old part/pin/plate files removed) and ``labels.npz`` is rewritten
-    so that ``labels`` is the new best and ``labels_alt_K`` follow ``doc["alternatives"]``.
+    so that ``labels`` is the new best and ``labels_alt_K`` follow ``doc["alternatives"]``. Of the
+    planar-cut alternatives (``source`` ``planar_cut``: several nearby cuts, the cost model picks) only
+    the ``keep_cuts`` best stay in the document.
     """
     from costmodel.profiles import PrinterProfile, load_profile
 
@@ -175,10 +184,12 @@ def rank_summary(doc: dict, whole_mesh, out_dir: str | Path, *, profile=None, ra
     for k in ("estimated_saving", "deficit_saving", "saving_per_part"):
         doc[k] = entries[top][k]
     rest = [r.index for r in ranked[1:]]
+    dropped = _surplus_cuts([r.index for r in ranked], entries, keep=keep_cuts)
+    rest = [i for i in rest if i not in dropped]
     doc["alternatives"] = [entries[i] for i in rest]
     doc["ranking"] = {"rank": order.value, "order_from_input": [r.index for r in ranked],
                       "whole": ranked[0].comparison.whole.to_dict(layers=False)}
-    if top != 0 or rest != sorted(rest):
+    if top != 0 or rest != sorted(rest) or dropped:
         arrays["labels"] = grids[top]
         for k in [k for k in arrays if k.startswith("labels_alt_")]:
             del arrays[k]

@@ -174,7 +174,8 @@ def summary_dict(decomp: Decomposition, *, params, exported: dict | None = None,
                 pd.update({k: v for k, v in ep.items() if k != "index"} if ep else {"file": None})
         alts.append({"part_count": sol.part_count, "estimated_saving": round(sol.saving, 4),
                      "deficit_saving": round(sol.saving, 4), "pd_score": round(sol.pd_score, 4),
-                     "k": sol.k, "pym_threshold": sol.threshold, "status": sol.status, "parts": parts})
+                     "k": sol.k, "pym_threshold": sol.threshold, "status": sol.status, "source": sol.source,
+                     "parts": parts})
         if exported and ai in exported:
             alts[-1]["export"] = {k: v for k, v in exported[ai].items() if k != "parts"}
     best = alts[0]
@@ -190,6 +191,7 @@ def summary_dict(decomp: Decomposition, *, params, exported: dict | None = None,
         "deficit_saving": best["deficit_saving"],
         "pd_score": best["pd_score"],
         "status": best["status"],
+        "source": best["source"],
         "pym_threshold": best["pym_threshold"],
         "whole": {"pyramidality": round(decomp.whole_pyramidality, 4),
                   "up": [round(float(v), 6) for v in decomp.whole_up] if decomp.whole_up is not None else None,
@@ -198,6 +200,7 @@ def summary_dict(decomp: Decomposition, *, params, exported: dict | None = None,
         "counts": decomp.counts,
         "params": {"samples": decomp.counts.get("samples"), "directions": decomp.counts.get("directions"),
                    "threshold": params.threshold, "max_parts": params.max_parts, "seed": params.seed,
+                   "slope_deg": params.slope_deg, "planar_cuts": params.planar_cuts,
                    "time_limit_s": params.time_limit_s},
         "notes": list(getattr(decomp.shape, "notes", [])),
         "timing_s": decomp.timing_s,

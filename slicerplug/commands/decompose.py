@@ -32,6 +32,12 @@ def register(sub) -> None:
                    help="3D: order the alternatives by the cost model — saving_per_part (default: real "
                         "support saving / part count), saving, filament, time, pd_score (the paper's eq. 6) "
                         "— or none (keep the paper's order, skip the cost model)")
+    p.add_argument("--strict-pyramidal", action="store_true",
+                   help="3D: only the paper's strict pyramidality (default: also covers whose parts' overhangs "
+                        "stay within the profile's printable slope)")
+    p.add_argument("--planar-cuts", type=int, default=4,
+                   help="3D: try the N best single axis-normal cuts as alternatives; the cost model keeps the "
+                        "best two (default 4; 0: none)")
     p.add_argument("--json", action="store_true", help="print summary.json to stdout")
     add_profile_option(p)
     add_quiet_option(p)
@@ -45,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
 
     params = Params(samples=args.samples, directions=args.directions, threshold=args.threshold,
                     max_parts=args.max_parts, method=args.method, overlap=args.overlap,
-                    time_limit_s=args.time_limit, seed=args.seed)
+                    time_limit_s=args.time_limit, seed=args.seed, planar_cuts=args.planar_cuts)
     profile = None
     if args.profile or args.set:
         from costmodel.profiles import load_profile
@@ -54,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     rank = None if str(args.rank).lower() == "none" else args.rank
     doc = decompose_file(args.input, args.out, params=params, export=not args.no_export,
                          connectors=args.connectors, profile=profile, rank=rank,
-                         progress=reporter(quiet=args.quiet))
+                         strict_pyramidal=args.strict_pyramidal, progress=reporter(quiet=args.quiet))
     if args.json:
         json.dump(doc, sys.stdout, indent=2)
         print()
@@ -71,6 +77,8 @@ def _print_table(doc: dict, out: str) -> None:
         up = ", ".join(f"{v:+.3f}" for v in p["up"])
         print(f"  part {p['id']}: up ({up})  pyramidality {p['pyramidality']:.3f}  size {p['size']:.4g}{extra}")
     if doc["alternatives"]:
-        alts = ", ".join(f"{a['part_count']} parts {a['estimated_saving']:.0%}" for a in doc["alternatives"])
+        alts = ", ".join(f"{a['part_count']} parts {a['estimated_saving']:.0%}"
+                         + ("" if a.get("source", "cover") == "cover" else f" ({a['source'].replace('_', ' ')})")
+                         for a in doc["alternatives"])
         print(f"  alternatives: {alts}")
     print(f"  written to {out}/summary.json")

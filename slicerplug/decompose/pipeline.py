@@ -20,12 +20,14 @@ from ..grid import (BaseGrid, DirectionGrids, base_grid, direction_grid, mesh_in
                     rasterize_polygon, voxelize_mesh)
 from ..progress import Reporter, Silent
 from . import blocks as blk
-from .candidates import block_graph, block_profiles, enumerate_candidates
+from .candidates import Candidates, block_graph, block_profiles, enumerate_candidates
 from .capacity import direction_bases
 from .cover import CoverMode, solve_covers
 from .directions import directions_2d, directions_3d
+from .planarcut import best_planar_cuts
 from .pyramidality import mask_deficit
 from .refine import tune_interfaces
+from .slope import candidate_slope_pym, reach_cells, slope_measures
 from .voting import cast_votes, decisive_directions, form_cells, sharpen
 
 if TYPE_CHECKING:  # the shape module imports nothing from here; avoid a hard import at load
@@ -51,6 +53,10 @@ class Params:
     seed: int = 0
     k_spread: int = 5
     cell_directions: int = 12  # cells compare votes along the most decisive base directions
+    # slope-aware candidates (issue 5 item 5): surfaces at least this steep from the horizontal print
+    # without support; their covers are added as alternatives. None: the paper's strict pyramidality only
+    slope_deg: float | None = None
+    planar_cuts: int = 4  # 3D: the best single axis-normal cuts, added as alternatives (0: none)
 
     def __post_init__(self):
         if self.samples is not None and self.samples < 200:
@@ -63,6 +69,10 @@ class Params:
             raise ValueError(f"max-parts must be in 1..64, got {self.max_parts}")
         if self.time_limit_s <= 0:
             raise ValueError("time-limit must be > 0")
+        if self.slope_deg is not None and not 0.0 < self.slope_deg < 90.0:
+            raise ValueError(f"slope must be in (0, 90) degrees from the horizontal, got {self.slope_deg}")
+        if not 0 <= self.planar_cuts <= 16:
+            raise ValueError(f"planar-cuts must be in 0..16, got {self.planar_cuts}")
         object.__setattr__(self, "method", Method.parse(self.method, what="method"))
 
 
@@ -89,6 +99,7 @@ class Solution:
     threshold: float | None
     status: str
     planes: list = field(default_factory=list)  # Interface between parts (one plane per patch)
+    source: str = "cover"  # cover (strict, §4.4), slope_cover (slope-aware), planar_cut, whole
 
 
 @dataclass
@@ -103,6 +114,8 @@ class Decomposition:
     whole_pyramidality: float = 0.0
     whole_waste: float = 0.0
     whole_up: np.ndarray | None = None
+    grids: DirectionGrids | None = field(default=None, repr=False)  # rotated-raster cache
+    slope_deg: float | None = None  # the slope the slope-aware covers used
 
 
 def default_samples(dimension: int) -> int:
@@ -217,7 +230,9 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
     lap("spectrum")
 
     progress.stage("candidates and covers")
+    reach = reach_cells(params.slope_deg) if params.slope_deg is not None else None
     found: dict[int, tuple] = {}
+    found_slope: dict[int, tuple] = {}
     n_blocks_seen, n_cand_seen = {}, {}
     for ki, k in enumerate(ks):
         labels = blk.ncut_labels(spec, cell_size.astype(float), k, seed=params.seed)[cell_of_sample]
@@ -234,10 +249,12 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         cands = enumerate_candidates(graph, prof, block_ups)
         n_blocks_seen[k], n_cand_seen[k] = B, len(cands.pym)
         covers, y = _covers_with_threshold(cands, params, whole_pym)
-        for cov in covers:
-            prev = found.get(cov.part_count)
-            if prev is None or cov.waste < prev[0].waste:
-                found[cov.part_count] = (cov, labels, cands, k, y)
+        _keep_least_waste(found, covers, labels, cands, k, y)
+        if reach is not None:  # issue 5 item 5: the same cover with the slope-aware candidate test
+            scands = _slope_candidates(cands, *candidate_slope_pym(dgrids, labels, cands.members, cands.pym_all,
+                                                                   reach=reach))
+            covers, y = _covers_with_threshold(scands, params, whole_pym)
+            _keep_least_waste(found_slope, covers, labels, scands, k, y)
         progress.advance(ki + 1, len(ks), "cluster counts")
     lap("candidates_covers")
     if not found:
@@ -255,13 +272,26 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         if sol.part_count not in by_count or sol.saving > by_count[sol.part_count].saving:
             by_count[sol.part_count] = sol
     solutions = list(by_count.values())
-    if whole_pym >= (params.threshold or 0.95) and not any(s.part_count == 1 for s in solutions):
+    strict_labels = [s.labels for s in solutions]
+    for l, (cov, labels, cands, k, y) in sorted(found_slope.items()):
+        sol = _solution(grid, ups, cov, labels, cands, k=k, y=y, whole_waste=whole_waste_cells,
+                        cell_vol=cell_vol, status=cov.status, grids=grids, reach=reach)
+        if sol.part_count > 1 and not any(np.array_equal(sol.labels, o) for o in strict_labels):
+            sol.source = "slope_cover"
+            solutions.append(sol)
+    if grid.dim == 3 and params.planar_cuts:
+        cuts = best_planar_cuts(grid, reach=reach or reach_cells(45.0), top=params.planar_cuts, grids=grids)
+        solutions.extend(_cut_solution(grid, c, whole_waste=whole_waste_cells, cell_vol=cell_vol, grids=grids)
+                         for c in cuts)
+    if not any(s.part_count == 1 for s in solutions):
+        # printing it whole is always an option (the cost model's ranking needs it as the reference)
         solutions.append(_whole_solution(grid, ups, wpym, whole_waste_cells, cell_vol))
     solutions.sort(key=lambda s: (-s.pd_score, s.part_count))
     if whole_pym >= (params.threshold or 0.95):
         # already pyramidal: printing it whole wastes (almost) nothing; that is the answer
         solutions.sort(key=lambda s: (s.part_count != 1, -s.pd_score))
     lap("parts")
+    counts_slope = sum(1 for s in solutions if s.source == "slope_cover")
     timing["total"] = round(time.perf_counter() - t0, 4)
     best_k = solutions[0].k
     counts = {
@@ -269,11 +299,13 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         "blocks": int(n_blocks_seen.get(best_k, 0)) if best_k else 1,
         "candidates": int(n_cand_seen.get(best_k, 0)) if best_k else 1,
         "k_tried": [int(k) for k in ks],
+        "slope_alternatives": int(counts_slope),
     }
     w_up = ups[int(wpym.argmax())]
     return Decomposition(shape=shape, grid=grid, ups=ups, best=solutions[0], alternatives=solutions,
                          counts=counts, timing_s=timing, whole_pyramidality=whole_pym,
-                         whole_waste=whole_waste_cells * cell_vol, whole_up=w_up)
+                         whole_waste=whole_waste_cells * cell_vol, whole_up=w_up, grids=grids,
+                         slope_deg=params.slope_deg)
 
 
 def _covers_with_threshold(cands, params: Params, whole_pym: float):
@@ -304,8 +336,26 @@ def _covers_with_threshold(cands, params: Params, whole_pym: float):
     return [], None
 
 
+def _keep_least_waste(found: dict, covers, labels, cands, k, y) -> None:
+    """Keep, per part count, the cover with the least waste over all cluster counts (§4.4)."""
+    for cov in covers:
+        prev = found.get(cov.part_count)
+        if prev is None or cov.waste < prev[0].waste:
+            found[cov.part_count] = (cov, labels, cands, k, y)
+
+
+def _slope_candidates(cands: Candidates, s_pym: np.ndarray, s_def: np.ndarray) -> Candidates:
+    """Candidates scored by the better of strict and slope-aware pyramidality; waste = slope deficit."""
+    pym_all = np.fmax(cands.pym_all, s_pym)
+    filled = np.where(np.isnan(pym_all), -np.inf, pym_all)
+    up_index = filled.argmax(axis=1)
+    s_waste = np.where(s_def >= 0, s_def, np.iinfo(np.int64).max).min(axis=1)
+    return Candidates(members=cands.members, pym=filled[np.arange(len(filled)), up_index], up_index=up_index,
+                      waste=np.minimum(cands.waste, s_waste), pym_all=pym_all)
+
+
 def _solution(grid, ups, cov, labels, cands, *, k, y, whole_waste, cell_vol, status, grids=None,
-              tune=True) -> Solution:
+              tune=True, reach: float | None = None) -> Solution:
     n = grid.n
     part_of = np.full(n, -1, dtype=np.int32)
     parts: list[Part] = []
@@ -339,20 +389,44 @@ def _solution(grid, ups, cov, labels, cands, *, k, y, whole_waste, cell_vol, sta
                 options.append(-p.normal)
             if p.b == i:
                 options.append(p.normal)
-        best = None
-        for u in _unique_dirs(options):
-            pym, deficit, _ = mask_deficit(grid, msk, u, grids=grids)
-            if best is None or pym > best[1] + 1e-9:
-                best = (u, pym, deficit)
-        u, pym, deficit = best
-        total_waste += deficit
-        parts.append(Part(index=i, mask=msk, up=np.asarray(u, float), pyramidality=float(pym),
-                          size=float(msk.sum() * cell_vol), waste=float(deficit * cell_vol)))
+        parts.append(_best_part(grid, i, msk, _unique_dirs(options), cell_vol=cell_vol, grids=grids, reach=reach))
+        total_waste += parts[-1].waste / cell_vol
     l = len(parts)
     # one part is the model printed whole: nothing saved, by definition
     saving = 1.0 - total_waste / whole_waste if whole_waste > 0 and l > 1 else 0.0
     return Solution(part_count=l, parts=parts, labels=part_of, saving=float(saving),
                     pd_score=float(saving / l), k=int(k), threshold=y, status=status, planes=planes)
+
+
+def _best_part(grid, index: int, msk: np.ndarray, options, *, cell_vol, grids, reach) -> Part:
+    """The part ``msk`` along the most pyramidal of ``options`` (slope-aware when ``reach`` is set)."""
+    best = None
+    for u in options:
+        if reach is not None:
+            score = slope_measures(grids(u) if grids is not None else direction_grid(grid, u), msk, reach)[0]
+        else:
+            score = None
+        pym, deficit, _ = mask_deficit(grid, msk, u, grids=grids)
+        key = pym if score is None else score
+        if best is None or key > best[0] + 1e-9:
+            best = (key, u, pym, deficit)
+    _, u, pym, deficit = best
+    return Part(index=index, mask=msk, up=np.asarray(u, float), pyramidality=float(pym),
+                size=float(msk.sum() * cell_vol), waste=float(deficit * cell_vol))
+
+
+def _cut_solution(grid, cut, *, whole_waste, cell_vol, grids) -> Solution:
+    """A :class:`~.planarcut.PlanarCut` as a two-part solution (below: up -normal; above: up +normal)."""
+    labels = cut.above.astype(np.int32)
+    parts = [_best_part(grid, i, labels == i, [(-1.0 if i == 0 else 1.0) * cut.normal], cell_vol=cell_vol,
+                        grids=grids, reach=None) for i in (0, 1)]
+    waste = sum(p.waste for p in parts) / cell_vol
+    saving = 1.0 - waste / whole_waste if whole_waste > 0 else 0.0
+    pts = grid.samples[labels == 1]
+    plane = blk.Interface(a=0, b=1, normal=cut.normal, offset=cut.offset,
+                          points=pts[np.abs(pts @ cut.normal - cut.offset) <= grid.pitch] - cut.normal * grid.pitch / 2)
+    return Solution(part_count=2, parts=parts, labels=labels, saving=float(saving), pd_score=float(saving / 2),
+                    k=None, threshold=None, status="optimal", planes=[plane], source="planar_cut")
 
 
 def _merge_small_parts(labels: np.ndarray, grid: BaseGrid, *, min_fraction: float):
@@ -392,7 +466,7 @@ def _whole_solution(grid, ups, wpym, whole_waste, cell_vol) -> Solution:
     part = Part(index=0, mask=msk, up=ups[j], pyramidality=float(wpym.max()), size=float(grid.n * cell_vol),
                 waste=float(whole_waste * cell_vol))
     return Solution(part_count=1, parts=[part], labels=np.zeros(grid.n, dtype=np.int32), saving=0.0,
-                    pd_score=0.0, k=None, threshold=None, status="optimal")
+                    pd_score=0.0, k=None, threshold=None, status="optimal", source="whole")
 
 
 def _unique_dirs(dirs: list[np.ndarray], tol_deg: float = 0.5) -> list[np.ndarray]:

@@ -1,0 +1,173 @@
+"""Slope-aware pyramidality: a deficit that counts only the support an FDM slicer would print.
+
+The paper's pyramidality (eq. 3–4) counts every empty cell under a part, so a 45° chamfer on the
+underside is as bad as a flat overhang of the same volume. An FDM printer bridges neither, but it
+prints a slope that steps out by at most ``reach`` layer widths per layer without support (the paper's
+own future work, §6; issue 5 item 5). On the rotated raster of an up-vector (axis 0 = up, one row
+per layer) a cell in row ``h`` overhangs when no cell of row ``h - 1`` lies within ``reach`` cells of
+it horizontally; the support it needs is the empty column below it down to the next material or to
+the base plane. The slope deficit is the number of those support cells, and
+
+    pym_slope(P, u) = 1 - slope_deficit(P, u) / |projected region of P along u|
+
+with the same projected region as eq. (4), so ``pym_slope >= pym``. The two raster artefacts that
+eq. (4) forgives (a column starting one row above the base, one-cell gaps inside a column) are
+forgiven here too.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..grid import DirectionGrid
+
+__all__ = ["candidate_slope_pym", "occupied_box", "reach_cells", "slope_deficit_batch", "slope_measures"]
+
+
+def reach_cells(threshold_deg: float) -> float:
+    """Horizontal step per layer (in cells) of the shallowest printable slope.
+
+    threshold_deg : surfaces at least this steep from the horizontal print without support
+    (PrusaSlicer's ``support_material_threshold``); one layer is one cell, so a slope at angle
+    ``a`` steps ``1 / tan(a)`` cells per layer.
+    """
+    if not 0.0 < threshold_deg < 90.0:
+        raise ValueError(f"slope threshold must be in (0, 90) degrees, got {threshold_deg}")
+    return 1.0 / math.tan(math.radians(threshold_deg))
+
+
+def _offsets(ndim_base: int, reach: float) -> list[tuple[int, ...]]:
+    """Integer offsets within ``reach`` (Euclidean) in the base plane, the origin excluded."""
+    r = int(math.floor(reach + 1e-9))
+    rng = range(-r, r + 1)
+    if ndim_base == 1:
+        return [(i,) for i in rng if i != 0 and abs(i) <= reach + 1e-9]
+    return [(i, j) for i in rng for j in rng if (i or j) and math.hypot(i, j) <= reach + 1e-9]
+
+
+def _shift_or(a: np.ndarray, offsets) -> np.ndarray:
+    """a | a shifted by every offset over the trailing axes (no wrap-around). a : (..., H, W[, D])."""
+    out = a.copy()
+    nb = len(offsets[0]) if offsets else 0
+    for off in offsets:
+        dst = [slice(None)] * (a.ndim - nb)
+        src = [slice(None)] * (a.ndim - nb)
+        for o in off:
+            dst.append(slice(o, None) if o > 0 else slice(None, o if o < 0 else None))
+            src.append(slice(None, -o) if o > 0 else slice(-o, None))
+        out[tuple(dst)] |= a[tuple(src)]
+    return out
+
+
+def slope_deficit_batch(inside: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """Slope deficit and projected region of a batch of parts on one rotated raster.
+
+    inside : (q, H, W[, D]) bool — cells of each part (axis 1 = up, row 0 at the bottom)
+    Returns deficit : (q,) int support cells and proj : (q,) int projected-region cells (eq. 4).
+    """
+    inside = inside.copy()
+    q, H = inside.shape[:2]
+    if H > 2:  # one-cell gaps inside a column are raster noise
+        inside[:, 1:-1] |= inside[:, :-2] & inside[:, 2:]
+    flat = inside.reshape(q, H, -1)
+    col_any = flat.any(axis=1)  # (q, C)
+    any_row = flat.any(axis=2)  # (q, H)
+    h0 = np.where(any_row.any(axis=1), any_row.argmax(axis=1), H)  # lowest occupied row of each part
+    # projected region (eq. 4 with the one-row base grace), as in pyramidality.raster_measures
+    bot = flat.argmax(axis=1)
+    top = H - 1 - flat[:, ::-1].argmax(axis=1)
+    base = np.minimum(bot, h0[:, None] + 1)
+    proj = np.where(col_any, top - base + 1, 0).sum(axis=1)
+    # overhang: a cell with no cell of the row below within reach (rows h0, h0 + 1 stand on the bed);
+    # its support runs down its column to the next material or the base row h0 (top-down sweep)
+    offsets = _offsets(inside.ndim - 2, reach)
+    deficit = np.zeros(q, dtype=np.int64)
+    carry = np.zeros_like(inside[:, 0])
+    below = _shift_or(inside[:, H - 2], offsets) if H > 1 else None
+    for h in range(H - 1, 0, -1):
+        row = inside[:, h]
+        over = row & ~below
+        over[h <= h0 + 1] = False
+        nxt = inside[:, h - 1]
+        carry = (carry | over) & ~nxt
+        carry[h - 1 < h0] = False
+        deficit += carry.reshape(q, -1).sum(axis=1)
+        if h >= 2:
+            below = _shift_or(inside[:, h - 2], offsets)
+    return deficit, proj
+
+
+def slope_measures(dg: DirectionGrid, mask: np.ndarray, reach: float) -> tuple[float, int, int]:
+    """(pym_slope, slope deficit cells, projected cells) of the samples ``mask`` : (n,) bool."""
+    cs = dg.cell_sample
+    inside = cs >= 0
+    inside[inside] = mask[cs[inside]]
+    if not inside.any():
+        return 0.0, 0, 0
+    inside = _crop(inside)
+    d, p = slope_deficit_batch(inside[None], reach)
+    d, p = int(d[0]), int(p[0])
+    return 1.0 - d / max(p, 1), d, p
+
+
+def _crop(a: np.ndarray) -> np.ndarray:
+    """``a`` cropped to the bounding box of its True cells in the base-plane axes (rows kept)."""
+    return a[tuple([slice(None)] + occupied_box(a)[1:])]
+
+
+def candidate_slope_pym(dgrids: list[DirectionGrid], block_of_sample: np.ndarray, members: np.ndarray,
+                        pym_all: np.ndarray, *, reach: float, top: int = 2, floor: float = 0.6,
+                        ceiling: float = 0.95, chunk_cells: int = 4_000_000) -> tuple[np.ndarray, np.ndarray]:
+    """Slope-aware pyramidality of candidate parts along their most promising up-vectors.
+
+    members : (p, B) bool blocks of each candidate; pym_all : (p, 2m) strict pym (NaN: not a
+    candidate up-vector; column 2j is ``+u_j`` of ``dgrids[j]``, 2j+1 is ``-u_j``).
+    Only candidates with ``floor <= strict pym < ceiling`` are evaluated (above ``ceiling`` a part
+    passes the first threshold y* anyway), each along its ``top`` best strict up-vectors (a part that
+    is far from pyramidal along every up-vector does not become printable by a slope). Returns pym_slope : (p, 2m) (NaN where not evaluated) and
+    deficit : (p, 2m) int (-1 where not evaluated).
+    """
+    p, B = members.shape
+    filled = np.where(np.isnan(pym_all), -np.inf, pym_all)
+    best = filled.max(axis=1)
+    todo = np.flatnonzero((best >= floor) & (best < ceiling))
+    out_pym = np.full(pym_all.shape, np.nan)
+    out_def = np.full(pym_all.shape, -1, dtype=np.int64)
+    if len(todo) == 0:
+        return out_pym, out_def
+    order = np.argsort(-filled[todo], axis=1)[:, :top]
+    cand = np.repeat(todo, order.shape[1])
+    col = order.ravel()
+    keep = np.isfinite(filled[cand, col]) & (filled[cand, col] >= floor)
+    cand, col = cand[keep], col[keep]
+    lut = np.zeros((p, B + 1), dtype=bool)
+    lut[:, :B] = members
+    for j, dg in enumerate(dgrids):
+        sel = (col // 2) == j
+        if not sel.any():
+            continue
+        cs = dg.cell_sample
+        boc = np.where(cs >= 0, block_of_sample[np.maximum(cs, 0)], B)
+        boc = boc[tuple(occupied_box(cs >= 0))]
+        step = max(1, chunk_cells // boc.size)
+        for sign in (0, 1):
+            rows = np.flatnonzero(sel & (col % 2 == sign))
+            grid_j = boc if sign == 0 else boc[::-1]
+            for s in range(0, len(rows), step):
+                r = rows[s:s + step]
+                inside = lut[cand[r]][:, grid_j]
+                d, pr = slope_deficit_batch(inside, reach)
+                out_def[cand[r], col[r]] = d
+                out_pym[cand[r], col[r]] = 1.0 - d / np.maximum(pr, 1)
+    return out_pym, out_def
+
+
+def occupied_box(a: np.ndarray) -> list[slice]:
+    """Per axis, the slice spanning the True cells of ``a`` (which must have one)."""
+    sl = []
+    for ax in range(a.ndim):
+        other = tuple(i for i in range(a.ndim) if i != ax)
+        nz = np.flatnonzero(a.any(axis=other))
+        sl.append(slice(nz[0], nz[-1] + 1))
+    return sl

@@ -1,0 +1,148 @@
+"""Slope-aware pyramidality, the best single planar cuts and the alternatives worth costing."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from slicerplug.decompose.alternatives import pareto_alternatives, support_cells
+from slicerplug.decompose.pipeline import Params, decompose
+from slicerplug.decompose.planarcut import best_planar_cuts
+from slicerplug.decompose.pyramidality import mask_deficit
+from slicerplug.decompose.slope import reach_cells, slope_deficit_batch, slope_measures
+from slicerplug.grid import base_grid, direction_grid, voxelize_mesh
+from slicerplug.shape import shape_from_mesh
+
+
+def test_reach_of_common_slopes():
+    assert reach_cells(45.0) == pytest.approx(1.0)
+    assert reach_cells(60.0) == pytest.approx(1 / np.sqrt(3))
+    for bad in (0.0, 90.0, -5.0):
+        with pytest.raises(ValueError, match="slope threshold"):
+            reach_cells(bad)
+
+
+def _rows(widths, W=41):
+    a = np.zeros((len(widths), W), dtype=bool)
+    for h, w in enumerate(widths):
+        a[h, W // 2 - w:W // 2 + w + 1] = True
+    return a
+
+
+def test_slope_deficit_known_answers_2d():
+    H = 20
+    # an upside-down pyramid at exactly 45 deg steps one cell per row: no support
+    d, proj = slope_deficit_batch(_rows(range(H))[None], 1.0)
+    # projected region: the tip column (20 rows) and 38 columns from row 1 (the base grace) up: 19 rows
+    assert d[0] == 0 and proj[0] == 20 + 38 * 19
+    # twice as shallow (2 cells per row): every row overhangs by one cell on each side beyond reach
+    d, _ = slope_deficit_batch(_rows([2 * h for h in range(H)])[None], 1.0)
+    assert d[0] > 0
+    # a T: bar of 41 x 10 on a 5-wide stem of height 10. The stem's neighbours (one cell either side)
+    # are within reach; the other 34 bar columns need 10 cells of support each
+    t = np.zeros((H, 41), dtype=bool)
+    t[:10, 18:23] = True
+    t[10:] = True
+    d, proj = slope_deficit_batch(t[None], 1.0)
+    assert d[0] == 34 * 10
+    assert proj[0] == 5 * 20 + 36 * 19  # wing columns start at row 1 (base grace)
+
+
+def test_slope_deficit_known_answers_3d():
+    # mushroom: 5x5 stem 10 high under a 21x21 cap; 4-neighbour reach keeps the 20-cell ring
+    m = np.zeros((20, 21, 21), dtype=bool)
+    m[:10, 8:13, 8:13] = True
+    m[10:] = True
+    # the same cap floating 3 rows above a shorter stem: all 441 cap columns overhang
+    f = np.zeros_like(m)
+    f[3:10, 8:13, 8:13] = True
+    f[13:] = True
+    d, _ = slope_deficit_batch(np.stack([m, f]), 1.0)
+    assert d[0] == 10 * (441 - 25 - 20)
+    assert d[1] == 25 * 3 + (441 - 25) * 10
+    # a wider reach (30 deg slope: 1.73 cells) also forgives the diagonal neighbours
+    d, _ = slope_deficit_batch(m[None], reach_cells(30.0))
+    assert d[0] == 10 * (441 - 49)
+
+
+def _tee_mesh(angle=0.0):
+    from slicerplug.cutting import to_manifold, to_trimesh
+
+    bar = trimesh.creation.box((40, 10, 6))
+    bar.apply_translation((0, 0, 23))
+    stem = trimesh.creation.box((8, 10, 20))
+    stem.apply_translation((0, 0, 10))
+    m = to_trimesh(to_manifold(bar) + to_manifold(stem))
+    if angle:
+        m.apply_transform(trimesh.transformations.rotation_matrix(angle, [0, 0, 1]))
+    return m
+
+
+def _dumbbell_mesh():
+    """Two discs (r 12, 5 high) joined by a rod (r 3, 10 long) along z: needs support in every axis
+    orientation; a cut through the rod leaves two halves that stand on their discs."""
+    from slicerplug.cutting import to_manifold, to_trimesh
+
+    lo = trimesh.creation.cylinder(radius=12, height=5, sections=48)
+    lo.apply_translation((0, 0, 2.5))
+    hi = lo.copy()
+    hi.apply_translation((0, 0, 15))
+    rod = trimesh.creation.cylinder(radius=3, height=12, sections=24)
+    rod.apply_translation((0, 0, 10))
+    return to_trimesh(to_manifold(lo) + to_manifold(hi) + to_manifold(rod))
+
+
+def test_slope_pyramidality_is_at_least_strict():
+    mesh = _tee_mesh()
+    occ, origin = voxelize_mesh(mesh.vertices, mesh.faces, 1.0)
+    g = base_grid(occ, origin, 1.0)
+    mask = np.ones(g.n, dtype=bool)
+    rng = np.random.default_rng(3)
+    for u in rng.normal(size=(6, 3)):
+        u /= np.linalg.norm(u)
+        strict = mask_deficit(g, mask, u)
+        slope = slope_measures(direction_grid(g, u), mask, 1.0)
+        assert slope[0] >= strict[0] - 1e-12
+        assert slope[2] == strict[2]  # same projected region (eq. 4)
+
+
+def test_best_planar_cut_of_a_tee_needs_no_support():
+    """A T: cutting under the bar (bar upside down, stem upright) or through the stem's middle (both
+    halves on their cut face) leaves nothing to support; the best cut must find one of them."""
+    mesh = _tee_mesh()
+    occ, origin = voxelize_mesh(mesh.vertices, mesh.faces, 1.0)
+    g = base_grid(occ, origin, 1.0)
+    cuts = best_planar_cuts(g, reach=1.0, top=3)
+    assert len(cuts) == 3
+    assert cuts[0].deficit == 0
+    assert [c.deficit for c in cuts] == sorted(c.deficit for c in cuts)
+    for c in cuts:  # distinct planes, each half a real share of the samples
+        assert 0.02 <= c.above.mean() <= 0.98
+    with pytest.raises(ValueError):
+        best_planar_cuts(g, reach=0.0)
+
+
+def test_pipeline_adds_cuts_and_whole_and_pareto_keeps_the_front():
+    shape = shape_from_mesh(_dumbbell_mesh(), name="dumbbell")
+    d = decompose(shape, Params(samples=3000, slope_deg=45.0, planar_cuts=3, time_limit_s=5.0))
+    sources = [s.source for s in d.alternatives]
+    assert sources.count("planar_cut") == 3
+    assert sum(1 for s in d.alternatives if s.part_count == 1) == 1  # the whole, always there
+    for s in d.alternatives:
+        assert s.labels.shape == (d.grid.n,)
+        assert set(np.unique(s.labels)) == set(range(s.part_count))
+    kept = pareto_alternatives(d)
+    assert any(s.part_count == 1 for s in kept)
+    kept_ids = {id(s) for s in kept}
+    assert all(id(s) in kept_ids for s in d.alternatives if s.source == "planar_cut")
+    sup = {id(s): support_cells(d, s) for s in d.alternatives}
+    for s in kept:  # no kept cover has more parts and at least the support of another kept one
+        if s.source in ("cover", "slope_cover"):
+            assert not any(o.part_count < s.part_count and sup[id(o)] <= sup[id(s)]
+                           for o in kept if o.source in ("cover", "slope_cover", "whole"))
+    # the whole is never worse than a cover it keeps: every kept cover supports less than the whole
+    whole = next(s for s in kept if s.part_count == 1)
+    assert sup[id(whole)] > 0
+    assert all(sup[id(s)] < sup[id(whole)] for s in kept if s.part_count > 1 and s.source != "planar_cut")
+    best_cut = next(s for s in d.alternatives if s.source == "planar_cut")
+    assert support_cells(d, best_cut) <= 0.02 * sup[id(whole)]  # the cut through the rod
