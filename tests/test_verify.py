@@ -217,7 +217,7 @@ def test_model_input_decomposes_first(tmp_path, monkeypatch, capsys):
     calls = []
 
     def fake_decompose(src, out, **kw):
-        calls.append((str(src), str(out), kw["params"].samples))
+        calls.append((str(src), str(out), kw["params"].samples, kw["rank"]))
         cube = cube_mesh(12.0)
         return _write_summary(Path(out), cube, [cube], estimated_saving=0.0)
 
@@ -230,7 +230,7 @@ def test_model_input_decomposes_first(tmp_path, monkeypatch, capsys):
         argv += ["--set", item]
     assert main(argv) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert calls == [(str(model), str(tmp_path / "out"), 300)]
+    assert calls == [(str(model), str(tmp_path / "out"), 300, "saving_per_part")]  # ranked like `decompose`
     assert doc["complete"] and doc["measured_saving"] is None
     assert (tmp_path / "out" / "verify.json").is_file()
 
