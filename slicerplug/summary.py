@@ -99,7 +99,12 @@ def part_polygons(decomp: Decomposition, solution: Solution, *, pure: float = 0.
     out = []
     for i in range(k):
         mine = [pc for pc, o in zip(pieces, owner_of_piece) if o == i]
-        out.append(shapely.union_all(mine) if mine else shapely.Polygon())
+        # pieces cut along a line that runs on an outline edge can stay joined by a sliver of
+        # rounding-error width along that edge; a tiny opening (mitred, so corners stay) removes it
+        eps = 1e-7 * float(np.hypot(x1 - x0, y1 - y0))
+        joined = shapely.union_all(mine) if mine else shapely.Polygon()
+        out.append(_polygonal(joined.buffer(-eps, join_style="mitre").buffer(eps, join_style="mitre"))
+                   if mine else joined)
     out = _absorb_slivers(out, min_area=2.0 * grid.pitch**2)
     for i in range(k):
         if out[i].is_empty:  # a part no piece went to: its raster cells, taken from the others

@@ -126,7 +126,8 @@ def test_pipeline_adds_cuts_and_whole_and_pareto_keeps_the_front():
     shape = shape_from_mesh(_dumbbell_mesh(), name="dumbbell")
     d = decompose(shape, Params(samples=3000, slope_deg=45.0, planar_cuts=3, time_limit_s=5.0))
     sources = [s.source for s in d.alternatives]
-    assert sources.count("planar_cut") == 3
+    # 2 by the paper's deficit over the base directions, 3 by the slope over the axes, minus repeats
+    assert 3 <= sources.count("planar_cut") <= 5
     assert sum(1 for s in d.alternatives if s.part_count == 1) == 1  # the whole, always there
     for s in d.alternatives:
         assert s.labels.shape == (d.grid.n,)
@@ -146,3 +147,23 @@ def test_pipeline_adds_cuts_and_whole_and_pareto_keeps_the_front():
     assert all(sup[id(s)] < sup[id(whole)] for s in kept if s.part_count > 1 and s.source != "planar_cut")
     best_cut = next(s for s in d.alternatives if s.source == "planar_cut")
     assert support_cells(d, best_cut) <= 0.02 * sup[id(whole)]  # the cut through the rod
+
+
+def test_strict_cut_finds_an_exact_2pd_plane_of_a_rotated_house():
+    """§5 2PD shape (hip roof on a box, random rigid motion). It has two exact 2-part pyramidal
+    decompositions: the eave plane (roof up, body upside down) and a vertical plane through the
+    ridge (each half lying on its cut face narrows upward). The best strict cut must be one of them,
+    with both halves pyramidal along their +-normal."""
+    from slicerplug import synthetic
+    from slicerplug.decompose.pipeline import shape_grid, shape_ups
+
+    for seed in (7, 9):
+        geom, truth = synthetic.generate("house", np.random.default_rng(seed), dimension=3)
+        shape = shape_from_mesh(geom, name="house")
+        grid = shape_grid(shape, 6000)
+        cut = best_planar_cuts(grid, criterion="strict", top=1, normals=shape_ups(shape, 32)[0::2])[0]
+        c = abs(float(cut.normal @ truth.cut_normal))
+        assert c > np.cos(np.radians(3.0)) or c < np.sin(np.radians(6.0))
+        for i in (0, 1):
+            part = cut.above if i else ~cut.above
+            assert mask_deficit(grid, part, cut.ups[i])[0] >= 0.95

@@ -279,10 +279,9 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         if sol.part_count > 1 and not any(np.array_equal(sol.labels, o) for o in strict_labels):
             sol.source = "slope_cover"
             solutions.append(sol)
-    if grid.dim == 3 and params.planar_cuts:
-        cuts = best_planar_cuts(grid, reach=reach or reach_cells(45.0), top=params.planar_cuts, grids=grids)
+    if params.planar_cuts:
         solutions.extend(_cut_solution(grid, c, whole_waste=whole_waste_cells, cell_vol=cell_vol, grids=grids)
-                         for c in cuts)
+                         for c in _planar_cuts(grid, ups, params.planar_cuts, reach, grids))
     if not any(s.part_count == 1 for s in solutions):
         # printing it whole is always an option (the cost model's ranking needs it as the reference)
         solutions.append(_whole_solution(grid, ups, wpym, whole_waste_cells, cell_vol))
@@ -415,16 +414,34 @@ def _best_part(grid, index: int, msk: np.ndarray, options, *, cell_vol, grids, r
                 size=float(msk.sum() * cell_vol), waste=float(deficit * cell_vol))
 
 
+def _planar_cuts(grid, ups, top: int, reach, grids) -> list:
+    """The best single cuts: by the paper's deficit over the base directions (2 of them) and, in 3D
+    where the cost model ranks the alternatives, by the slope-aware deficit over the axes (``top``);
+    distinct planes only."""
+    axes = np.eye(grid.dim)
+    strict = best_planar_cuts(grid, criterion="strict", top=min(top, 2), normals=np.concatenate([ups[0::2], axes]),
+                              grids=grids)
+    slope = [] if grid.dim != 3 else best_planar_cuts(grid, criterion="slope", top=top, reach=reach or reach_cells(45.0),
+                                                      normals=axes, grids=grids)
+    out = []
+    for c in strict + slope:
+        if not any(abs(float(c.normal @ o.normal)) > 0.9999 and abs(c.offset - o.offset * float(c.normal @ o.normal))
+                   <= grid.pitch for o in out):
+            out.append(c)
+    return out
+
+
 def _cut_solution(grid, cut, *, whole_waste, cell_vol, grids) -> Solution:
-    """A :class:`~.planarcut.PlanarCut` as a two-part solution (below: up -normal; above: up +normal)."""
+    """A :class:`~.planarcut.PlanarCut` as a two-part solution (part 0 below the plane, part 1 above)."""
     labels = cut.above.astype(np.int32)
-    parts = [_best_part(grid, i, labels == i, [(-1.0 if i == 0 else 1.0) * cut.normal], cell_vol=cell_vol,
-                        grids=grids, reach=None) for i in (0, 1)]
+    parts = [_best_part(grid, i, labels == i, [cut.ups[i]], cell_vol=cell_vol, grids=grids, reach=None)
+             for i in (0, 1)]
     waste = sum(p.waste for p in parts) / cell_vol
     saving = 1.0 - waste / whole_waste if whole_waste > 0 else 0.0
     pts = grid.samples[labels == 1]
+    near = pts[np.abs(pts @ cut.normal - cut.offset) <= grid.pitch]
     plane = blk.Interface(a=0, b=1, normal=cut.normal, offset=cut.offset,
-                          points=pts[np.abs(pts @ cut.normal - cut.offset) <= grid.pitch] - cut.normal * grid.pitch / 2)
+                          points=near - np.outer(near @ cut.normal - cut.offset, cut.normal))
     return Solution(part_count=2, parts=parts, labels=labels, saving=float(saving), pd_score=float(saving / 2),
                     k=None, threshold=None, status="optimal", planes=[plane], source="planar_cut")
 

@@ -1,12 +1,19 @@
 """The best single planar cuts: a strong simple alternative to a pyramidal decomposition (issue 5).
 
-Not part of the paper. An axis-normal plane splits the shape in two; the half above the plane prints
-standing on its cut face (up = +normal), the half below upside down on its cut face (up = -normal).
-Planes are tried along every axis of the input frame at ``heights`` fractions of the extent, on the
-boundaries between sample rows (so the cut is exact on the voxel grid), and scored by the summed
-slope-aware deficit (:mod:`.slope`) of the two halves: the support an FDM slicer would print. The
-best few, on distinct planes, are returned best first; the cost model then ranks them with the
-covers (:mod:`slicerplug.ranking`).
+Not part of the paper's pipeline; its results compete with the covers as alternatives. A plane
+``normal . x = offset`` splits the shape in two and each half prints along ``+normal`` or
+``-normal``, whichever leaves less deficit (a half above the plane standing on its cut face has up
+``+normal``; printed upside down, on its far face, ``-normal``). Two criteria:
+
+- ``strict``: the paper's deficit (eq. 4) of both halves: a cut with two pyramidal halves is an exact
+  2-part pyramidal decomposition (§5's 2PD shapes). Scanned over the §4.1 base directions at 9
+  heights, then refined around the best cuts at a third of a pitch;
+- ``slope``: the slope-aware deficit (:mod:`.slope`), the support an FDM slicer would print, over the
+  axis-normal planes of the input frame (the strong simple baseline of issue 5: whole-model axes
+  are what a person would cut along) at 17 heights, refined the same way.
+
+The best few distinct cuts are returned best first; the cost model then ranks them with the covers
+(:mod:`slicerplug.ranking`).
 """
 from __future__ import annotations
 
@@ -14,75 +21,105 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..grid import BaseGrid
-from .slope import occupied_box, slope_deficit_batch
+from costmodel.options import Choice
+
+from ..grid import BaseGrid, DirectionGrid, direction_grid
+from .slope import occupied_box, slope_deficit_batch, strict_deficit_batch
+
+
+class CutCriterion(Choice):
+    STRICT = "strict"
+    SLOPE = "slope"
 
 
 @dataclass(frozen=True)
 class PlanarCut:
-    """``normal . x = offset`` splits samples into below (part 0, up -normal) and above (part 1, up +normal)."""
+    """``normal . x = offset``: below is part 0 (up ``ups[0]``), above is part 1 (up ``ups[1]``)."""
 
-    axis: int
     normal: np.ndarray  # (d,)
     offset: float
     above: np.ndarray  # (n,) bool
-    deficit: int  # slope-aware support cells of both halves
+    ups: np.ndarray  # (2, d)
+    deficit: int  # cells, by the criterion the cut was found with
 
 
-def best_planar_cuts(grid: BaseGrid, *, reach: float, top: int = 2, grids=None,
-                     heights: np.ndarray | None = None, min_fraction: float = 0.02) -> list[PlanarCut]:
-    """The ``top`` axis-normal cuts with the least slope-aware deficit, best first.
+def best_planar_cuts(grid: BaseGrid, *, criterion: str = "slope", top: int = 2, reach: float | None = None,
+                     normals: np.ndarray | None = None, grids=None, min_fraction: float = 0.02) -> list[PlanarCut]:
+    """The ``top`` cuts with the least deficit by ``criterion``, best first, on distinct planes.
 
-    reach : printable slope step per layer in cells (:func:`.slope.reach_cells`)
-    heights : fractions of the extent to cut at (default 10 %..90 % in 17 steps)
-    min_fraction : halves smaller than this share of the samples are not a cut
+    normals : (q, d) plane normals to scan (default: the axes of the input frame)
+    reach : printable slope step per layer in cells (:func:`.slope.reach_cells`); needed for ``slope``
     grids : optional :class:`~slicerplug.grid.DirectionGrids` cache
+    min_fraction : halves smaller than this share of the samples are not a cut
     """
+    crit = CutCriterion.parse(criterion, what="cut criterion")
     if top < 0:
         raise ValueError(f"top must be >= 0, got {top}")
-    if reach <= 0:
-        raise ValueError(f"reach must be > 0, got {reach}")
-    heights = np.linspace(0.1, 0.9, 17) if heights is None else np.asarray(heights, float)
-    if top == 0:
+    if crit is CutCriterion.SLOPE and (reach is None or reach <= 0):
+        raise ValueError(f"the slope criterion needs a reach > 0, got {reach}")
+    normals = np.eye(grid.dim) if normals is None else np.asarray(normals, dtype=float)
+    if normals.ndim != 2 or normals.shape[1] != grid.dim:
+        raise ValueError(f"normals must be (q, {grid.dim}), got {normals.shape}")
+    if top == 0 or len(normals) == 0:
         return []
-    return _best_impl(grid, reach, top, grids, heights, min_fraction)
+    return _best_impl(grid, crit, top, reach, normals, grids, min_fraction)
 
 
-def _best_impl(grid, reach, top, grids, heights, min_fraction) -> list[PlanarCut]:
-    from ..grid import direction_grid
-
-    x = grid.samples
-    p = grid.pitch
-    found: list[PlanarCut] = []
-    for axis in range(grid.dim):
-        n = np.eye(grid.dim)[axis]
-        lo, hi = float(x[:, axis].min()), float(x[:, axis].max())
-        # plane offsets on the boundaries between sample rows (sample centres are a pitch apart)
-        base = x[0, axis]
-        offs = np.unique(base + p * (np.round((lo + heights * (hi - lo) - base) / p - 0.5) + 0.5))
-        above = x[:, axis][None, :] > offs[:, None]  # (c, n)
-        share = above.mean(axis=1)
-        ok = (share >= min_fraction) & (share <= 1.0 - min_fraction)
-        offs, above = offs[ok], above[ok]
-        if len(offs) == 0:
-            continue
+def _best_impl(grid, crit, top, reach, normals, grids, min_fraction) -> list[PlanarCut]:
+    x, p = grid.samples, grid.pitch
+    heights = np.linspace(0.1, 0.9, 17 if crit is CutCriterion.SLOPE else 9)
+    scored: list[tuple[int, int, float, np.ndarray]] = []  # (deficit, direction, offset, ups)
+    dgs = []
+    for q, n in enumerate(normals):
         dg = grids(n) if grids is not None else direction_grid(grid, n)
-        cs = dg.cell_sample
-        box = tuple(occupied_box(cs >= 0))
-        cs = cs[box]
-        occ = cs >= 0
-        idx = np.maximum(cs, 0)
-        up_half = above[:, idx] & occ  # (c, H, ...) rows along +n
-        dn_half = (~above)[:, idx] & occ
-        d_up, _ = slope_deficit_batch(up_half, reach)
-        d_dn, _ = slope_deficit_batch(dn_half[:, ::-1], reach)  # printed upside down: rows along -n
-        for off, ab, d in zip(offs, above, d_up + d_dn):
-            found.append(PlanarCut(axis=axis, normal=n, offset=float(off), above=ab, deficit=int(d)))
-    found.sort(key=lambda c: (c.deficit, c.axis, c.offset))
-    out: list[PlanarCut] = []
-    for c in found:  # distinct planes: not the same axis within two pitches of a kept one
-        if all(c.axis != o.axis or abs(c.offset - o.offset) > 2.0 * p for o in out):
-            out.append(c)
-        if len(out) == top:
+        dgs.append(dg)
+        h = x @ dg.up
+        lo, hi = float(h.min()), float(h.max())
+        scored += [(d, q, off, ups) for d, off, ups in _scan(dg, h, lo + heights * (hi - lo), crit, reach,
+                                                             min_fraction)]
+    scored.sort(key=lambda t: (t[0], t[1], t[2]))
+    # refine the best few coarse cuts at a third of a pitch within one coarse step
+    refined = []
+    seen: set[tuple[int, int]] = set()
+    for d, q, off, ups in scored[:2 * top]:
+        if (q, int(round(off / p))) in seen:
+            continue
+        seen.add((q, int(round(off / p))))
+        h = x @ dgs[q].up
+        step = float(heights[1] - heights[0]) * float(h.max() - h.min())
+        fine = off + np.arange(-step, step + 1e-9, p / 3.0)
+        refined += [(d2, q, o2, u2) for d2, o2, u2 in _scan(dgs[q], h, fine, crit, reach, min_fraction)]
+    scored = sorted(scored + refined, key=lambda t: (t[0], t[1], t[2]))
+    kept: list[tuple[int, int, float, np.ndarray]] = []
+    for d, q, off, ups in scored:  # distinct planes: another direction, or 2 pitches away
+        if all(q != kq or abs(off - koff) > 2.0 * p for _, kq, koff, _ in kept):
+            kept.append((d, q, off, ups))
+        if len(kept) == top:
             break
-    return out
+    return [PlanarCut(normal=dgs[q].up, offset=float(off), above=(x @ dgs[q].up) > off, ups=ups, deficit=int(d))
+            for d, q, off, ups in kept]
+
+
+def _scan(dg: DirectionGrid, h: np.ndarray, offsets: np.ndarray, crit, reach, min_fraction):
+    """(deficit, offset, ups (2, d)) for the cuts at ``offsets`` along ``dg.up``; h : (n,) sample heights."""
+    above = h[None, :] > offsets[:, None]  # (c, n)
+    share = above.mean(axis=1)
+    ok = (share >= min_fraction) & (share <= 1.0 - min_fraction)
+    offsets, above = offsets[ok], above[ok]
+    if len(offsets) == 0:
+        return []
+    cs = dg.cell_sample
+    cs = cs[tuple(occupied_box(cs >= 0))]
+    occ = cs >= 0
+    idx = np.maximum(cs, 0)
+    measure = strict_deficit_batch if crit is CutCriterion.STRICT else (lambda a: slope_deficit_batch(a, reach))
+    best = []
+    for half in (~above, above):  # below (part 0), above (part 1)
+        cells = half[:, idx] & occ  # (c, H, ...) rows along +up
+        d_up, _ = measure(cells)
+        d_dn, _ = measure(cells[:, ::-1])
+        best.append((np.minimum(d_up, d_dn), np.where(d_up <= d_dn, 1.0, -1.0)))
+    total = best[0][0] + best[1][0]
+    u = dg.up
+    return [(int(total[i]), float(offsets[i]), np.stack([best[0][1][i] * u, best[1][1][i] * u]))
+            for i in range(len(offsets))]

@@ -22,7 +22,8 @@ import numpy as np
 
 from ..grid import DirectionGrid
 
-__all__ = ["candidate_slope_pym", "occupied_box", "reach_cells", "slope_deficit_batch", "slope_measures"]
+__all__ = ["candidate_slope_pym", "occupied_box", "reach_cells", "slope_deficit_batch", "slope_measures",
+           "strict_deficit_batch"]
 
 
 def reach_cells(threshold_deg: float) -> float:
@@ -60,12 +61,8 @@ def _shift_or(a: np.ndarray, offsets) -> np.ndarray:
     return out
 
 
-def slope_deficit_batch(inside: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
-    """Slope deficit and projected region of a batch of parts on one rotated raster.
-
-    inside : (q, H, W[, D]) bool — cells of each part (axis 1 = up, row 0 at the bottom)
-    Returns deficit : (q,) int support cells and proj : (q,) int projected-region cells (eq. 4).
-    """
+def _projection_batch(inside: np.ndarray):
+    """Gap-filled cells, lowest row h0 : (q,) and projected region : (q,) of a batch (eq. 4)."""
     inside = inside.copy()
     q, H = inside.shape[:2]
     if H > 2:  # one-cell gaps inside a column are raster noise
@@ -74,11 +71,32 @@ def slope_deficit_batch(inside: np.ndarray, reach: float) -> tuple[np.ndarray, n
     col_any = flat.any(axis=1)  # (q, C)
     any_row = flat.any(axis=2)  # (q, H)
     h0 = np.where(any_row.any(axis=1), any_row.argmax(axis=1), H)  # lowest occupied row of each part
-    # projected region (eq. 4 with the one-row base grace), as in pyramidality.raster_measures
+    # projected region with the one-row base grace, as in pyramidality.raster_measures
     bot = flat.argmax(axis=1)
     top = H - 1 - flat[:, ::-1].argmax(axis=1)
     base = np.minimum(bot, h0[:, None] + 1)
     proj = np.where(col_any, top - base + 1, 0).sum(axis=1)
+    return inside, h0, proj
+
+
+def strict_deficit_batch(inside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's deficit (eq. 4, as :func:`.pyramidality.raster_measures`) of a batch of parts.
+
+    inside : (q, H, W[, D]) bool (axis 1 = up). Returns deficit : (q,) int and proj : (q,) int.
+    """
+    filled, _, proj = _projection_batch(inside)
+    count = filled.reshape(len(filled), -1).sum(axis=1)
+    return np.maximum(proj - count, 0), proj
+
+
+def slope_deficit_batch(inside: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """Slope deficit and projected region of a batch of parts on one rotated raster.
+
+    inside : (q, H, W[, D]) bool — cells of each part (axis 1 = up, row 0 at the bottom)
+    Returns deficit : (q,) int support cells and proj : (q,) int projected-region cells (eq. 4).
+    """
+    inside, h0, proj = _projection_batch(inside)
+    q, H = inside.shape[:2]
     # overhang: a cell with no cell of the row below within reach (rows h0, h0 + 1 stand on the bed);
     # its support runs down its column to the next material or the base row h0 (top-down sweep)
     offsets = _offsets(inside.ndim - 2, reach)
