@@ -206,7 +206,8 @@ def print_table(rows: list[dict], slicers: list[str]) -> None:
     head = ["mesh", "parts", "estimated"]
     for sl in slicers:
         head += [f"{NAMES[sl]} measured", "gap"]
-    head += ["cost model on part files", "note"]
+    head += ["cost model on part files", "support mm³ whole: cost model / " + " / ".join(NAMES[sl] for sl in slicers),
+             "parts: cost model / " + " / ".join(NAMES[sl] for sl in slicers), "note"]
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     gaps = {sl: [] for sl in slicers}
@@ -226,9 +227,14 @@ def print_table(rows: list[dict], slicers: list[str]) -> None:
                 gaps[sl].append(v.get("gap_points"))
             if v.get("note"):
                 notes.append(f"{sl}: {_short(v['note'], v.get('parts_support_mm3'))}")
-        cm = next((r[sl].get("costmodel_saving") for sl in slicers if "costmodel_saving" in r.get(sl, {})), None)
+        ok = [r[sl] for sl in slicers if "costmodel_saving" in r.get(sl, {})]
+        cm = ok[0]["costmodel_saving"] if ok else None
+        mm3 = []
+        for key, cm_key in (("whole_support_mm3", "whole_costmodel_mm3"), ("parts_support_mm3", "parts_costmodel_mm3")):
+            vals = [ok[0].get(cm_key) if ok else None] + [r.get(sl, {}).get(key) for sl in slicers]
+            mm3.append(" / ".join("-" if v is None else f"{v:.0f}" for v in vals))
         print(f"| {r['mesh']} | {r['part_count']} | {_pct(r['estimated_saving'])} | {' | '.join(cells)} | "
-              f"{_pct(cm)} | {'; '.join(notes)} |")
+              f"{_pct(cm)} | {' | '.join(mm3)} | {'; '.join(notes)} |")
     print()
     for sl in slicers:
         print(f"- {NAMES[sl]}: |measured - estimated| points over meshes whose whole needs support: "
