@@ -12,8 +12,9 @@ support (``support`` + ``support_interface`` features), total filament, mass, ti
 
 measured saving = 1 - support(parts) / support(whole), on support plastic volume. It is ``None`` (n/a)
 when the whole needs (almost) no support (< ``min_support_mm3``) or when a part could not be measured.
-Next to it: the decomposition's own ``estimated_saving`` (summary.json), the cost model's saving on the
-same meshes, and the gap in percentage points. The document is written atomically to
+Next to it: the decomposition's own ``estimated_saving`` (summary.json: the cost model's saving of the
+chosen alternative when the decomposition was ranked, the default; else the paper's deficit saving), the
+cost model's saving on the part files as exported (pins included), and the gaps in percentage points. The document is written atomically to
 ``verify.json`` beside the summary. A part that fails (unreadable file, slicer crash or timeout) is
 reported in its own row; the other rows keep their figures. A part that does not touch the bed
 (min z of the file != 0) is reported and still sliced (both slicers drop it onto the bed).
