@@ -25,7 +25,7 @@ import trimesh
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from slicerplug import synthetic  # noqa: E402
-from slicerplug.api import write_result  # noqa: E402
+from slicerplug.api import slope_params, write_result  # noqa: E402
 from slicerplug.decompose.pipeline import Params, decompose  # noqa: E402
 from slicerplug.shape import shape_from_mesh, shape_from_polygon  # noqa: E402
 from slicerplug.summary import part_polygons  # noqa: E402
@@ -39,8 +39,8 @@ def check_2d(poly, decomp, sol):
     return pyms, abs(union - poly.area) / poly.area, inter / poly.area
 
 
-def check_3d(mesh, decomp, out):
-    doc = write_result(decomp, out, params=Params(), export=True, connectors="none", picture=False)
+def check_3d(mesh, decomp, out, rank=None):
+    doc = write_result(decomp, out, params=Params(), export=True, connectors="none", picture=False, rank=rank)
     pyms, vols = [], []
     for p in doc["parts"]:
         if not p.get("file"):  # the exporter found no volume for this part
@@ -52,7 +52,8 @@ def check_3d(mesh, decomp, out):
     return pyms, abs(sum(vols) - mesh.volume) / mesh.volume, doc
 
 
-def run(dim: int, n: int, seed: int, samples: int | None = None, directions: int | None = None):
+def run(dim: int, n: int, seed: int, samples: int | None = None, directions: int | None = None,
+        planar_cuts: int | None = None, ranked: bool = False):
     rows = []
     for i in range(n):
         rng = np.random.default_rng(seed + i)
@@ -60,21 +61,27 @@ def run(dim: int, n: int, seed: int, samples: int | None = None, directions: int
         shape = shape_from_polygon(geom, name=f"{truth.family}-{i}") if dim == 2 else \
             shape_from_mesh(geom, name=f"{truth.family}-{i}")
         t = time.perf_counter()
-        d = decompose(shape, Params(seed=0, samples=samples, directions=directions))
+        extra = {} if planar_cuts is None else {"planar_cuts": planar_cuts}
+        params = Params(seed=0, samples=samples, directions=directions, **extra)
+        if ranked:  # what `slicerplug decompose` does: slope-aware covers, cost-model ranking (3D)
+            params = slope_params(params, dim)
+        d = decompose(shape, params)
         secs = time.perf_counter() - t
         g = decompose(shape, Params(method="greedy"))
         sol = d.best
+        parts, source = sol.part_count, sol.source
         if dim == 2:
             pyms, cover_err, overlap = check_2d(geom, d, sol)
         else:
             with tempfile.TemporaryDirectory() as tmp:
-                pyms, cover_err, _ = check_3d(geom, d, tmp)
+                pyms, cover_err, doc = check_3d(geom, d, tmp, rank="saving_per_part" if ranked else None)
+            parts, source = doc["part_count"], doc.get("source", source)
             overlap = 0.0
-        ok = sol.part_count == 2 and min(pyms) >= 0.9 and cover_err < 0.01 and overlap < 0.005
-        rows.append(dict(family=truth.family, parts=sol.part_count, pym_min=min(pyms), cover_err=cover_err,
+        ok = parts == 2 and min(pyms) >= 0.9 and cover_err < 0.01 and overlap < 0.005
+        rows.append(dict(family=truth.family, source=source, parts=parts, pym_min=min(pyms), cover_err=cover_err,
                          overlap=overlap, ok=ok, greedy_parts=g.best.part_count, seconds=secs,
                          cells=d.counts["cells"], blocks=d.counts["blocks"], cands=d.counts["candidates"]))
-        print(f"  {dim}D {i:3d} {truth.family:10s} parts={sol.part_count} greedy={g.best.part_count} "
+        print(f"  {dim}D {i:3d} {truth.family:10s} {source:10s} parts={parts} greedy={g.best.part_count} "
               f"pym_min={min(pyms):.3f} cover_err={cover_err:.4f} ok={ok} {secs:.2f}s", flush=True)
     return rows
 
@@ -86,6 +93,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--samples3d", type=int, default=None, help="override the 3D sample count")
     ap.add_argument("--directions3d", type=int, default=None, help="override the 3D direction count")
+    ap.add_argument("--ranked", action="store_true",
+                    help="3D as `slicerplug decompose` runs it: slope-aware covers and the cost-model ranking")
+    ap.add_argument("--planar-cuts", type=int, default=None,
+                    help="override Params.planar_cuts (0: the paper's covers only, no planar-cut alternatives)")
     args = ap.parse_args()
     print("| set | cases | 2 parts & pym>=0.9 & cover | exact: median parts | greedy: 2 parts | greedy: >4 parts "
           "| median s | max s |")
@@ -93,13 +104,20 @@ def main() -> None:
     for dim, n in ((2, args.cases2d), (3, args.cases3d)):
         if n <= 0:
             continue
-        rows = run(dim, n, args.seed, *((args.samples3d, args.directions3d) if dim == 3 else (None, None)))
+        rows = run(dim, n, args.seed, *((args.samples3d, args.directions3d) if dim == 3 else (None, None)),
+                   planar_cuts=args.planar_cuts, ranked=args.ranked)
         ok = sum(r["ok"] for r in rows)
         g2 = sum(r["greedy_parts"] == 2 for r in rows)
         g4 = sum(r["greedy_parts"] > 4 for r in rows)
         secs = [r["seconds"] for r in rows]
         out.append(f"| {dim}D 2PD | {n} | {ok}/{n} ({ok / n:.0%}) | {statistics.median(r['parts'] for r in rows)} "
                    f"| {g2}/{n} | {g4}/{n} | {statistics.median(secs):.2f} | {max(secs):.2f} |")
+        by_source = {}
+        for r in rows:
+            if r["ok"]:
+                by_source[r["source"]] = by_source.get(r["source"], 0) + 1
+        out.append(f"|  successes by source: {', '.join(f'{k} {v}' for k, v in sorted(by_source.items()))} "
+                   "| | | | | | | |")
         fails = [r for r in rows if not r["ok"]]
         for r in fails:
             out.append(f"|  fail: {r['family']} | parts {r['parts']} | pym_min {r['pym_min']:.3f} | "
