@@ -70,7 +70,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _print_table(doc: dict, out: str) -> None:
-    print(f"{doc['input']}: {doc['part_count']} part(s), estimated saving {doc['estimated_saving']:.1%}, "
+    source = doc.get("source", "cover")
+    how = "" if source == "cover" else f" [{source.replace('_', ' ')}]"
+    print(f"{doc['input']}: {doc['part_count']} part(s){how}, estimated saving {doc['estimated_saving']:.1%}, "
           f"pd_score {doc['pd_score']:.3f} ({doc['status']}, y*={doc['pym_threshold']})")
     for p in doc["parts"]:
         extra = f"  {p['file']}" if "file" in p else ""

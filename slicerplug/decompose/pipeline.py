@@ -250,15 +250,18 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         n_blocks_seen[k], n_cand_seen[k] = B, len(cands.pym)
         covers, y = _covers_with_threshold(cands, params, whole_pym)
         _keep_least_waste(found, covers, labels, cands, k, y)
-        if reach is not None:  # issue 5 item 5: the same cover with the slope-aware candidate test
+        progress.advance(ki + 1, len(ks), "cluster counts")
+    if not found:
+        raise DecompositionError(f"{shape.path}: no cover found for any cluster count")
+    if reach is not None:
+        # issue 5 item 5: the same covers with the slope-aware candidate test, on the block sets of
+        # the cluster counts that gave the strict covers (the others gave nothing worth keeping)
+        for labels, cands, k in {id(f[1]): (f[1], f[2], f[3]) for f in found.values()}.values():
             scands = _slope_candidates(cands, *candidate_slope_pym(dgrids, labels, cands.members, cands.pym_all,
                                                                    reach=reach))
             covers, y = _covers_with_threshold(scands, params, whole_pym)
             _keep_least_waste(found_slope, covers, labels, scands, k, y)
-        progress.advance(ki + 1, len(ks), "cluster counts")
     lap("candidates_covers")
-    if not found:
-        raise DecompositionError(f"{shape.path}: no cover found for any cluster count")
 
     progress.stage("parts")
     cell_vol = grid.pitch ** grid.dim
