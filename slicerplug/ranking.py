@@ -10,7 +10,10 @@ filament, time and money per part and in total, and the real saving
 - ``pd_score``: the paper's own eq. 6 score (voxel deficit), no cost model needed for the order.
 
 Ties (e.g. a whole model that needs no support in its best orientation: every saving is 0) go to
-less support plastic, then to fewer parts.
+less support plastic (to the mm³), then, in :func:`rank_summary`: for a model that is nearly
+pyramidal as a whole (pym >= 0.9) to fewer parts, for a clearly non-pyramidal one to the engine's
+order (the paper's eq. 6). Where the cost model cannot tell two alternatives apart the paper's
+score decides: strictly pyramidal parts print without leaning on the slicer's slope tolerance.
 """
 from __future__ import annotations
 
@@ -100,12 +103,17 @@ def _rank_impl(alternatives, whole_mesh, profile, order: RankBy) -> list[RankedA
     return sort_ranked(out, order)
 
 
-def sort_ranked(ranked: list[RankedAlternative], rank: str = "saving_per_part") -> list[RankedAlternative]:
-    """``ranked`` (already costed) re-sorted by another :class:`RankBy` criterion, best first."""
+def sort_ranked(ranked: list[RankedAlternative], rank: str = "saving_per_part", *,
+                fewer_parts_first: bool = True) -> list[RankedAlternative]:
+    """``ranked`` (already costed) re-sorted by another :class:`RankBy` criterion, best first.
+
+    fewer_parts_first : break ties in saving and support by part count (else by input order)
+    """
     order = RankBy.parse(rank, what="rank")
+    tie = (lambda r: (r.part_count, r.index)) if fewer_parts_first else (lambda r: (r.index,))
     key = {
-        RankBy.SAVING_PER_PART: lambda r: (-r.saving_per_part, r.support_volume_mm3, r.part_count),
-        RankBy.SAVING: lambda r: (-r.saving, r.support_volume_mm3, r.part_count),
+        RankBy.SAVING_PER_PART: lambda r: (-round(r.saving_per_part, 6), round(r.support_volume_mm3), *tie(r)),
+        RankBy.SAVING: lambda r: (-round(r.saving, 6), round(r.support_volume_mm3), *tie(r)),
         RankBy.FILAMENT: lambda r: (r.filament_mm, r.part_count),
         RankBy.TIME: lambda r: (r.time_s, r.part_count),
         RankBy.PD_SCORE: lambda r: (-(r.pd_score if r.pd_score is not None else -np.inf), r.part_count),
@@ -155,7 +163,8 @@ def rank_summary(doc: dict, whole_mesh, out_dir: str | Path, *, profile=None, ra
         res = export_all(whole_mesh, grid, origin, pitch, ups, None, connectors="none", profile=prof, plate=False)
         by_index = {p.index: p.mesh for p in res.parts}
         alts.append({"parts": [by_index[i] for i in sorted(by_index)], "pd_score": entry.get("pd_score")})
-    ranked = rank_alternatives(alts, whole_mesh, prof, rank=order.value)
+    ranked = sort_ranked(rank_alternatives(alts, whole_mesh, prof, rank=order.value), order.value,
+                         fewer_parts_first=float(doc.get("whole", {}).get("pyramidality", 1.0)) >= 0.9)
     for r in ranked:
         e = entries[r.index]
         e["cost"] = r.to_dict()

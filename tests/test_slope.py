@@ -167,3 +167,21 @@ def test_strict_cut_finds_an_exact_2pd_plane_of_a_rotated_house():
         for i in (0, 1):
             part = cut.above if i else ~cut.above
             assert mask_deficit(grid, part, cut.ups[i])[0] >= 0.95
+
+
+def test_ties_in_real_cost_go_to_fewer_parts_or_to_the_papers_order():
+    from slicerplug.ranking import RankedAlternative, sort_ranked
+
+    def alt(i, n, saving=0.0, support=0.0):
+        return RankedAlternative(index=i, part_count=n, saving=saving, saving_per_part=saving / n, filament_mm=1.0,
+                                 support_filament_mm=0.0, support_volume_mm3=support, mass_g=1.0, cost=1.0,
+                                 time_s=1.0, pd_score=None, comparison=None)
+
+    # the whole needs no support: every saving is 0 and every support 0.
+    tied = [alt(0, 2), alt(1, 3), alt(2, 1)]
+    assert [r.index for r in sort_ranked(tied)] == [2, 0, 1]
+    assert [r.index for r in sort_ranked(tied, fewer_parts_first=False)] == [0, 1, 2]
+    # a real difference always wins over the tie-break
+    real = [alt(0, 2, 0.5), alt(1, 2, 0.9), alt(2, 1)]
+    assert [r.index for r in sort_ranked(real, fewer_parts_first=False)] == [1, 0, 2]
+    assert [r.index for r in sort_ranked([alt(0, 2, 0.0, 30.0), alt(1, 2, 0.0, 10.0)])] == [1, 0]
