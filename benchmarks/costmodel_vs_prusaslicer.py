@@ -206,7 +206,7 @@ def main(argv=None) -> int:
     tasks = [(str(p), o, args.profile, args.cache) for p in paths for o in orients]
     with ProcessPoolExecutor(max_workers=max(args.jobs, 1)) as pool:
         rows = list(pool.map(one_case, tasks))
-    print(f"| mesh | up | scale | PS support mm | ours | err | PS filament mm | ours | PS time s | ours |")
+    print("| mesh | up | scale | PS support mm | ours | err | PS filament mm | ours | PS time s | ours |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         ps, o = r["ps"], r["ours"]

@@ -33,7 +33,6 @@ print(json.dumps({"import_s": t1 - t0, "run_s": t2 - t1, "stages": doc["timing_s
 
 
 def make_inputs(tmp: Path) -> dict[str, Path]:
-    import trimesh
 
     sys.path.insert(0, str(ROOT))
     from slicerplug import synthetic

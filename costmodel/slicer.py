@@ -197,7 +197,7 @@ def contour_stats(vertices: np.ndarray, faces: np.ndarray, mid_z: np.ndarray):
     zs = tri[:, :, 2]
     order = np.argsort(zs, axis=1, kind="stable")
     st = np.take_along_axis(tri, order[:, :, None], axis=1)  # sorted by z
-    z0, z1, z2 = st[:, 0, 2], st[:, 1, 2], st[:, 2, 2]
+    z0, z2 = st[:, 0, 2], st[:, 2, 2]
     k_lo = np.searchsorted(mid_z, z0, side="right")
     k_hi = np.searchsorted(mid_z, z2, side="left")  # layers with z0 < mid < z2
     counts = np.maximum(k_hi - k_lo, 0)

@@ -1,7 +1,6 @@
 """``slicerplug cost FILE.gcode [--profile P] [--json]``: what a G-code file costs, per feature."""
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys

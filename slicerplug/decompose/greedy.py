@@ -62,7 +62,8 @@ def _components(pairs, mask, n):
 
 def greedy_decompose(shape, params, *, progress=None, min_fraction: float = 0.01):
     """Greedy baseline -> :class:`Decomposition` with a single solution."""
-    from .pipeline import Decomposition, Part, Solution, shape_grid, shape_ups
+    from .pipeline import Decomposition, shape_grid, shape_ups
+    from .solutions import Part, Solution
 
     t0 = time.perf_counter()
     grid = shape_grid(shape, params.samples)

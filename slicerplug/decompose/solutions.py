@@ -1,0 +1,189 @@
+"""Solutions from covers, cuts and the whole: parts with their up-vectors and scores (§4.4–§4.5).
+
+A cover (a set of candidate parts, §4.4) becomes a :class:`Solution`: samples labelled by part, the
+interfaces between parts refined to one plane per patch and slid to the least deficit (§4.2, §4.5,
+:mod:`.refine`), slivers merged, and each part printed along the most pyramidal of its candidate
+up-vector and its flat cut faces. The best single planar cuts (:mod:`.planarcut`) and the whole model
+become solutions the same way, so that every alternative carries the same scores: saving (eq. 5)
+and pd_score (eq. 6).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..grid import BaseGrid, direction_grid
+from . import blocks as blk
+from .planarcut import best_planar_cuts
+from .pyramidality import mask_deficit
+from .refine import tune_interfaces
+from .slope import reach_cells, slope_measures
+
+
+@dataclass
+class Part:
+    """One part: its samples, print direction and scores (size in input units: area / volume)."""
+
+    index: int
+    mask: np.ndarray  # (n,) bool
+    up: np.ndarray  # (d,)
+    pyramidality: float
+    size: float
+    waste: float  # deficit area / volume along ``up``
+
+
+@dataclass
+class Solution:
+    part_count: int
+    parts: list[Part]
+    labels: np.ndarray  # (n,) int part index of each sample
+    saving: float  # eq. (5)
+    pd_score: float  # eq. (6)
+    k: int | None
+    threshold: float | None
+    status: str
+    planes: list = field(default_factory=list)  # Interface between parts (one plane per patch)
+    source: str = "cover"  # cover (strict, §4.4), slope_cover (slope-aware), planar_cut, whole
+
+
+def solution(grid, ups, cov, labels, cands, *, k, y, whole_waste, cell_vol, status, grids=None,
+              tune=True, reach: float | None = None) -> Solution:
+    n = grid.n
+    part_of = np.full(n, -1, dtype=np.int32)
+    parts: list[Part] = []
+    masks = []
+    for c in cov.chosen:
+        members = np.flatnonzero(cands.members[c])
+        masks.append(np.isin(labels, members))
+    for i, msk in enumerate(masks):
+        part_of[msk & (part_of < 0)] = i
+    # refine the interfaces between final parts: one plane per patch (§4.2 / §4.5)
+    planes = []
+    hints = np.array([ups[int(cands.up_index[c])] for c in cov.chosen])
+    if len(masks) > 1:
+        planes = blk.interfaces(part_of, grid.samples, grid.sample_id, hints=hints)
+        refined = blk.refine_by_planes(part_of, grid.samples, planes, reach=3.0 * grid.pitch)
+        if np.bincount(refined, minlength=len(masks)).min() > 0:
+            part_of = refined  # keep the refinement unless it swallowed a whole part
+        planes = blk.interfaces(part_of, grid.samples, grid.sample_id, hints=hints)
+        if tune:
+            part_of, planes = tune_interfaces(grid, part_of, planes, hints, reach=2.0 * grid.pitch, grids=grids)
+        part_of, keep = _merge_small_parts(part_of, grid, min_fraction=0.005)
+        if len(keep) < len(hints):  # a sliver part was absorbed: fewer parts, new interfaces
+            hints = hints[keep]
+            planes = blk.interfaces(part_of, grid.samples, grid.sample_id, hints=hints)
+    total_waste = 0.0
+    for i in range(len(hints)):
+        msk = part_of == i
+        options = [hints[i]]
+        for p in planes:  # a flat cut face as the base: up = the face's inward normal
+            if p.a == i:  # normal points a -> b, so into a is -normal
+                options.append(-p.normal)
+            if p.b == i:
+                options.append(p.normal)
+        parts.append(_best_part(grid, i, msk, _unique_dirs(options), cell_vol=cell_vol, grids=grids, reach=reach))
+        total_waste += parts[-1].waste / cell_vol
+    l = len(parts)
+    # one part is the model printed whole: nothing saved, by definition
+    saving = 1.0 - total_waste / whole_waste if whole_waste > 0 and l > 1 else 0.0
+    return Solution(part_count=l, parts=parts, labels=part_of, saving=float(saving),
+                    pd_score=float(saving / l), k=int(k), threshold=y, status=status, planes=planes)
+
+
+def _best_part(grid, index: int, msk: np.ndarray, options, *, cell_vol, grids, reach) -> Part:
+    """The part ``msk`` along the most pyramidal of ``options`` (slope-aware when ``reach`` is set)."""
+    best = None
+    for u in options:
+        if reach is not None:
+            score = slope_measures(grids(u) if grids is not None else direction_grid(grid, u), msk, reach)[0]
+        else:
+            score = None
+        pym, deficit, _ = mask_deficit(grid, msk, u, grids=grids)
+        key = pym if score is None else score
+        if best is None or key > best[0] + 1e-9:
+            best = (key, u, pym, deficit)
+    _, u, pym, deficit = best
+    return Part(index=index, mask=msk, up=np.asarray(u, float), pyramidality=float(pym),
+                size=float(msk.sum() * cell_vol), waste=float(deficit * cell_vol))
+
+
+def planar_cuts(grid, ups, top: int, reach, grids) -> list:
+    """The best single cuts: by the paper's deficit over the base directions (2 of them) and, in 3D
+    where the cost model ranks the alternatives, by the slope-aware deficit over the axes (``top``);
+    distinct planes only."""
+    axes = np.eye(grid.dim)
+    strict = best_planar_cuts(grid, criterion="strict", top=min(top, 2), normals=np.concatenate([ups[0::2], axes]),
+                              grids=grids)
+    slope = [] if grid.dim != 3 else best_planar_cuts(grid, criterion="slope", top=top, reach=reach or reach_cells(45.0),
+                                                      normals=axes, grids=grids)
+    out = []
+    for c in strict + slope:
+        if not any(abs(float(c.normal @ o.normal)) > 0.9999 and abs(c.offset - o.offset * float(c.normal @ o.normal))
+                   <= grid.pitch for o in out):
+            out.append(c)
+    return out
+
+
+def cut_solution(grid, cut, *, whole_waste, cell_vol, grids) -> Solution:
+    """A :class:`~.planarcut.PlanarCut` as a two-part solution (part 0 below the plane, part 1 above)."""
+    labels = cut.above.astype(np.int32)
+    parts = [_best_part(grid, i, labels == i, [cut.ups[i]], cell_vol=cell_vol, grids=grids, reach=None)
+             for i in (0, 1)]
+    waste = sum(p.waste for p in parts) / cell_vol
+    saving = 1.0 - waste / whole_waste if whole_waste > 0 else 0.0
+    pts = grid.samples[labels == 1]
+    near = pts[np.abs(pts @ cut.normal - cut.offset) <= grid.pitch]
+    plane = blk.Interface(a=0, b=1, normal=cut.normal, offset=cut.offset,
+                          points=near - np.outer(near @ cut.normal - cut.offset, cut.normal))
+    return Solution(part_count=2, parts=parts, labels=labels, saving=float(saving), pd_score=float(saving / 2),
+                    k=None, threshold=None, status="optimal", planes=[plane], source="planar_cut")
+
+
+def _merge_small_parts(labels: np.ndarray, grid: BaseGrid, *, min_fraction: float):
+    """Parts below ``min_fraction`` of the samples join the part they touch most.
+
+    Returns the relabelled (0..L'-1) labels and the indices of the surviving parts (in order).
+    """
+    labels = labels.copy()
+    pairs = blk.neighbour_pairs(grid.sample_id)
+    L = int(labels.max()) + 1
+    while True:
+        size = np.bincount(labels, minlength=L)
+        alive = np.flatnonzero(size > 0)
+        small = [i for i in alive if size[i] < min_fraction * len(labels)]
+        if not small or len(alive) <= 1:
+            break
+        i = min(small, key=lambda j: size[j])
+        a, b = labels[pairs[:, 0]], labels[pairs[:, 1]]
+        touch = np.concatenate([b[(a == i) & (b != i)], a[(b == i) & (a != i)]])
+        if len(touch) == 0:  # only diagonal neighbours: take the part of the nearest other sample
+            from scipy.spatial import cKDTree
+
+            others = np.flatnonzero(labels != i)
+            _, j = cKDTree(grid.samples[others]).query(grid.samples[labels == i], k=1)
+            labels[labels == i] = np.bincount(labels[others[j]], minlength=L).argmax()
+            continue
+        labels[labels == i] = np.bincount(touch, minlength=L).argmax()
+    keep = np.flatnonzero(np.bincount(labels, minlength=L) > 0)
+    remap = np.full(L, -1)
+    remap[keep] = np.arange(len(keep))
+    return remap[labels].astype(np.int32), keep
+
+
+def whole_solution(grid, ups, wpym, whole_waste, cell_vol) -> Solution:
+    j = int(wpym.argmax())
+    msk = np.ones(grid.n, dtype=bool)
+    part = Part(index=0, mask=msk, up=ups[j], pyramidality=float(wpym.max()), size=float(grid.n * cell_vol),
+                waste=float(whole_waste * cell_vol))
+    return Solution(part_count=1, parts=[part], labels=np.zeros(grid.n, dtype=np.int32), saving=0.0,
+                    pd_score=0.0, k=None, threshold=None, status="optimal", source="whole")
+
+
+def _unique_dirs(dirs: list[np.ndarray], tol_deg: float = 0.5) -> list[np.ndarray]:
+    out: list[np.ndarray] = []
+    for d in dirs:
+        d = np.asarray(d, float) / np.linalg.norm(d)
+        if all(float(d @ o) < np.cos(np.radians(tol_deg)) for o in out):
+            out.append(d)
+    return out
