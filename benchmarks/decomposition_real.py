@@ -38,6 +38,7 @@ def _one(path: str, pictures: str | None, q):
         secs = time.perf_counter() - t
         c = doc["counts"]
         q.put(dict(ok=True, cells=c["cells"], blocks=c["blocks"], cands=c["candidates"], parts=doc["part_count"],
+                   source=doc.get("source", "cover"),
                    saving=doc["estimated_saving"], pd=doc["pd_score"], whole=doc["whole"]["pyramidality"],
                    secs=secs, stages=doc["timing_s"]))
     except Exception as exc:  # noqa: BLE001 - a benchmark row records any failure
@@ -73,14 +74,16 @@ def table(rows, title):
     lines = [f"**{title}**: {len(ok)}/{len(rows)} decomposed; median {statistics.median(r['secs'] for r in ok):.1f} s, "
              f"median parts {statistics.median(r['parts'] for r in ok)}, median estimated saving "
              f"{statistics.median(r['saving'] for r in ok):.2f}" if ok else f"**{title}**: none decomposed", "",
-             "| shape | whole pym | #cells | #blocks | #candidates | parts | est. saving (5) | pd_score (6) | s |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "Best solution by source: " + ", ".join(f"{k} {v}" for k, v in sorted(
+                 {src: sum(1 for r in ok if r["source"] == src) for src in {r["source"] for r in ok}}.items())), "",
+             "| shape | whole pym | #cells | #blocks | #candidates | parts | source | est. saving (5) | pd_score (6) | s |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["ok"]:
             lines.append(f"| {r['name']} | {r['whole']:.2f} | {r['cells']} | {r['blocks']} | {r['cands']} | {r['parts']} "
-                         f"| {r['saving']:.2f} | {r['pd']:.3f} | {r['secs']:.1f} |")
+                         f"| {r['source']} | {r['saving']:.2f} | {r['pd']:.3f} | {r['secs']:.1f} |")
         else:
-            lines.append(f"| {r['name']} | failed: {r['error']} | | | | | | | {r['secs']:.1f} |")
+            lines.append(f"| {r['name']} | failed: {r['error']} | | | | | | | | {r['secs']:.1f} |")
     return "\n".join(lines)
 
 
