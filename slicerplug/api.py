@@ -94,7 +94,7 @@ def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, 
             from .ranking import rank_summary
 
             progress.stage("ranking by the cost model")
-            doc = rank_summary(doc, shape.mesh, tmp, profile=profile, rank=rank)
+            doc = rank_summary(doc, shape.mesh, tmp, profile=profile, rank=rank, connectors=connectors)
         if t0 is not None:
             doc["timing_s"]["end_to_end"] = round(time.perf_counter() - t0, 4)
         atomic_write_json(tmp / "summary.json", doc)
