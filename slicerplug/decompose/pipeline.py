@@ -8,7 +8,7 @@ cover per part count over all k, ranked by pd_score (eq. 6).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -229,10 +229,14 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
     if reach is not None:
         # issue 5 item 5: the same covers with the slope-aware candidate test, on the block sets of
         # the cluster counts that gave the strict covers (the others gave nothing worth keeping)
+        # the point is fewer parts: up to 4 (the strict covers have the rest), and a short CP-SAT time
+        # limit — with many alike slope-aware parts, proving that a part count has no cover is slow
+        sparams = replace(params, time_limit_s=min(params.time_limit_s, 1.0),
+                          max_parts=min(params.max_parts, max(found), 4))
         for labels, cands, k in {id(f[1]): (f[1], f[2], f[3]) for f in found.values()}.values():
             scands = _slope_candidates(cands, *candidate_slope_pym(dgrids, labels, cands.members, cands.pym_all,
                                                                    reach=reach))
-            covers, y = _covers_with_threshold(scands, params, whole_pym)
+            covers, y = _covers_with_threshold(scands, sparams, whole_pym)
             _keep_least_waste(found_slope, covers, labels, scands, k, y)
     lap("candidates_covers")
 
