@@ -134,9 +134,11 @@ def test_pipeline_adds_cuts_and_whole_and_pareto_keeps_the_front():
         assert set(np.unique(s.labels)) == set(range(s.part_count))
     kept = pareto_alternatives(d)
     assert any(s.part_count == 1 for s in kept)
-    kept_ids = {id(s) for s in kept}
-    assert all(id(s) in kept_ids for s in d.alternatives if s.source == "planar_cut")
     sup = {id(s): support_cells(d, s) for s in d.alternatives}
+    kept_ids = {id(s) for s in kept}
+    cuts = sorted((s for s in d.alternatives if s.source == "planar_cut"), key=lambda s: sup[id(s)])
+    assert {id(s) for s in cuts[:3]} <= kept_ids  # the three cuts with the least support
+    assert sum(1 for s in kept if s.source == "planar_cut") == 3
     for s in kept:  # no kept cover has more parts and at least the support of another kept one
         if s.source in ("cover", "slope_cover"):
             assert not any(o.part_count < s.part_count and sup[id(o)] <= sup[id(s)]

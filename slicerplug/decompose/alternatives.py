@@ -28,26 +28,29 @@ def support_cells(decomp, solution, *, slope_deg: float | None = None) -> int:
     return int(total)
 
 
-def pareto_alternatives(decomp, *, max_count: int = 6, slope_deg: float | None = None) -> list:
-    """``decomp.alternatives`` on the (part count, support) Pareto front, at most ``max_count``.
+def pareto_alternatives(decomp, *, max_covers: int = 4, max_cuts: int = 3, slope_deg: float | None = None) -> list:
+    """The alternatives of ``decomp`` worth costing, in their input order.
 
-    Kept in their input order. The one-part whole (the cost reference) and the planar cuts are always
-    kept: a cut is an exact plane on the voxels and its parts are exactly what gets printed, whereas a
-    cover's exported parts can differ from its voxels where a ragged label boundary is cut by one plane,
-    so the voxel support of a cover is the less reliable figure and must not push a cut out.
+    - the one-part whole (the cost reference), always;
+    - the covers on the (part count, support) Pareto front, at most ``max_covers``, fewest parts first;
+    - the ``max_cuts`` planar cuts with the least support, judged apart from the covers: a cut is an
+      exact plane on the voxels and its parts are exactly what gets printed, whereas a cover's exported
+      parts can differ from its voxels where a ragged label boundary is cut by one plane, so the voxel
+      support of a cover is the less reliable figure and must not push a cut out.
     """
-    if max_count < 1:
-        raise ValueError(f"max_count must be >= 1, got {max_count}")
+    if max_covers < 0 or max_cuts < 0:
+        raise ValueError(f"max_covers and max_cuts must be >= 0, got {max_covers}, {max_cuts}")
     sols = decomp.alternatives
     sup = np.array([support_cells(decomp, s, slope_deg=slope_deg) for s in sols])
     order = sorted(range(len(sols)), key=lambda i: (sols[i].part_count, sup[i], i))
-    keep, best = [], np.inf
+    whole = [i for i in order if sols[i].part_count == 1][:1]
+    cuts = [i for i in order if sols[i].source == "planar_cut" and i not in whole]
+    cuts = sorted(cuts, key=lambda i: (sup[i], i))[:max_cuts]
+    covers, best = [], (sup[whole[0]] if whole else np.inf)
     for i in order:
-        always = sols[i].part_count == 1 or sols[i].source == "planar_cut"
-        if always or sup[i] < best:
-            keep.append(i)
-            if not always or sols[i].part_count == 1:
-                best = min(best, sup[i])
-    if len(keep) > max_count:  # fewest parts first, the whole among them
-        keep = keep[:max_count]
-    return [sols[i] for i in sorted(keep)]
+        if i in whole or sols[i].source == "planar_cut":
+            continue
+        if sup[i] < best and len(covers) < max_covers:
+            covers.append(i)
+            best = sup[i]
+    return [sols[i] for i in sorted(whole + cuts + covers)]
