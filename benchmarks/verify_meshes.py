@@ -211,6 +211,7 @@ def print_table(rows: list[dict], slicers: list[str]) -> None:
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     gaps = {sl: [] for sl in slicers}
+    partial = {sl: [] for sl in slicers}  # meshes whose estimate is not a full saving (parts need support)
     for r in rows:
         if "error" in r:
             print("| " + " | ".join([r["mesh"]] + ["-"] * (len(head) - 2) + [f"skipped: {r['error']}"]) + " |")
@@ -225,6 +226,8 @@ def print_table(rows: list[dict], slicers: list[str]) -> None:
             cells += [_pct(v.get("measured_saving")), _pts(v.get("gap_points"))]
             if v.get("measured_saving") is not None:
                 gaps[sl].append(v.get("gap_points"))
+                if r["estimated_saving"] is not None and r["estimated_saving"] < 0.99:
+                    partial[sl].append(v.get("gap_points"))
             if v.get("note"):
                 notes.append(f"{sl}: {_short(v['note'], v.get('parts_support_mm3'))}")
         ok = [r[sl] for sl in slicers if "costmodel_saving" in r.get(sl, {})]
@@ -238,7 +241,7 @@ def print_table(rows: list[dict], slicers: list[str]) -> None:
     print()
     for sl in slicers:
         print(f"- {NAMES[sl]}: |measured - estimated| points over meshes whose whole needs support: "
-              f"{_stats(gaps[sl])}")
+              f"{_stats(gaps[sl])}; of them, those estimated below 99 %: {_stats(partial[sl])}")
 
 
 if __name__ == "__main__":
