@@ -328,7 +328,7 @@ def mesh_tables(rows: list[tuple[dict, dict | None]]) -> list[str]:
            "| mesh | parts | whole: support mm | whole: filament mm (g) | whole: time | ours: support mm | "
            "ours: filament mm (g) | ours: time (sum) | measured saving | estimated | gap (pts) |",
            "|---|---|---|---|---|---|---|---|---|---|---|"]
-    gaps, verdicts = [], []
+    gaps, partial_gaps, verdicts, cm_verdicts = [], [], [], []
     for base, o in rows:
         if o is None or "error" in o:
             out.append(f"| {base['mesh']} | - | | | | | | | | | {'not run' if o is None else o['error'][:90]} |")
@@ -336,6 +336,8 @@ def mesh_tables(rows: list[tuple[dict, dict | None]]) -> list[str]:
         w, t = o["verify_whole"], o["parts_total"]
         if o["gap_points"] is not None:
             gaps.append(o["gap_points"])
+            if o["estimated_saving"] is not None and o["estimated_saving"] < 0.995:
+                partial_gaps.append(o["gap_points"])
         out.append(f"| {base['mesh']} | {_parts(o)} | {w['support_filament_mm'] or 0:.0f} | "
                    f"{w['filament_mm'] or 0:.0f} ({w['mass_g'] or 0:.1f}) | {_hm(w['time_s'])} | "
                    f"{t['support_filament_mm']:.0f} | {t['filament_mm']:.0f} ({t['mass_g']:.1f}) | {_hm(t['time_s'])} | "
@@ -356,6 +358,8 @@ def mesh_tables(rows: list[tuple[dict, dict | None]]) -> list[str]:
         ov = o["parts_total"]["support_volume_mm3"]
         v = verdict(ov, b["support_volume_mm3"])
         verdicts.append(v)
+        cm_cut = min((c for c in base["baseline"]["cuts"] if "error" not in c), key=lambda c: c["cm_support_mm3"])
+        cm_verdicts.append(verdict(ov, cm_cut["support_volume_mm3"]))
         cut_note = f"{base['baseline']['cuts_sliced']}/{base['baseline']['cuts_total']}"
         out.append(f"| {base['mesh']} | {wbf:.0f} | {b['cut']} | {cut_note} | {b['support_filament_mm']:.0f} | "
                    f"{b['filament_mm']:.0f} ({b['mass_g']:.1f}) | {_hm(b['time_s'])} | "
@@ -365,9 +369,14 @@ def mesh_tables(rows: list[tuple[dict, dict | None]]) -> list[str]:
     out += ["", f"- ours vs the best single planar cut (measured support, tie within max({TIE_MM3:g} mm³, "
                 f"{TIE_SHARE:.0%})): beats {verdicts.count('beats')} / ties {verdicts.count('tie')} / "
                 f"loses {verdicts.count('loses')} of {n} meshes",
+            f"- against the cut the cost model would pick (least estimated support), as sliced: beats "
+            f"{cm_verdicts.count('beats')} / ties {cm_verdicts.count('tie')} / loses {cm_verdicts.count('loses')}",
             f"- gap measured - estimated (points): median {statistics.median(gaps):+.1f}, median |gap| "
             f"{statistics.median(abs(g) for g in gaps):.1f}, worst {max(gaps, key=abs):+.1f} (n = {len(gaps)})"
             if gaps else "- gap: n/a"]
+    if partial_gaps:
+        out.append(f"- over the {len(partial_gaps)} meshes whose estimate is below 100 %: median |gap| "
+                   f"{statistics.median(abs(g) for g in partial_gaps):.1f} points")
     return out
 
 
