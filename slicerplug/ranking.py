@@ -173,19 +173,24 @@ def rank_summary(doc: dict, whole_mesh, out_dir: str | Path, *, profile=None, ra
         e["saving_per_part"] = round(r.saving_per_part, 4)
     doc = dict(doc)
     top = ranked[0].index
-    if top != 0:
+    e = entries[top]
+    whole_first = e["part_count"] == 1  # costed as the whole in its best orientation: print it that way
+    if top != 0 or whole_first:
         for stale in [*out_dir.glob("part_*.stl"), *out_dir.glob("pin_*.stl"), *out_dir.glob("plate*.3mf")]:
             stale.unlink()
-        e = entries[top]
+        if whole_first:
+            best_up = [round(float(v), 6) for v in ranked[0].comparison.whole.up]
+            e["parts"][0]["up"] = best_up
         ups = np.array([p["up"] for p in e["parts"]], dtype=np.float64)
         res = export_all(whole_mesh, grids[top], origin, pitch, ups, out_dir, connectors=connectors, profile=prof)
         summ = res.summary()
         for pd, ep in zip(e["parts"], summ["parts"]):
             pd.update(ep)
         doc["export"] = {k: v for k, v in summ.items() if k != "parts"}
-        for pd in entries[0]["parts"]:  # the old best's files are gone
-            for k in _EXPORT_PART_KEYS:
-                pd.pop(k, None)
+        if top != 0:
+            for pd in entries[0]["parts"]:  # the old best's files are gone
+                for k in _EXPORT_PART_KEYS:
+                    pd.pop(k, None)
         for k in _ALT_KEYS:
             if k in e:
                 doc[k] = e[k]

@@ -187,3 +187,23 @@ def test_ties_in_real_cost_go_to_fewer_parts_or_to_the_papers_order():
     real = [alt(0, 2, 0.5), alt(1, 2, 0.9), alt(2, 1)]
     assert [r.index for r in sort_ranked(real, fewer_parts_first=False)] == [1, 0, 2]
     assert [r.index for r in sort_ranked([alt(0, 2, 0.0, 30.0), alt(1, 2, 0.0, 10.0)])] == [1, 0]
+
+
+def test_a_one_part_answer_is_written_in_the_whole_models_best_orientation(tmp_path):
+    """When the ranking keeps the model whole it was costed in its best orientation; the part file
+    must be placed that way too (not along the engine's up-vector)."""
+    import costmodel
+    from slicerplug.api import decompose_file
+
+    mesh = _tee_mesh(angle=0.4)
+    mesh.apply_transform(trimesh.transformations.rotation_matrix(0.7, [1, 0, 0]))
+    src = tmp_path / "tee.stl"
+    mesh.export(src)
+    doc = decompose_file(src, tmp_path / "out", params=Params(samples=3000, time_limit_s=5.0), rank="saving_per_part",
+                         picture=False, connectors="none")
+    assert doc["part_count"] == 1  # an extruded T prints without support lying on its side
+    # the export may snap the up-vector onto the exact normal of the face it rests on (within 10 deg)
+    assert float(np.dot(doc["parts"][0]["up"], doc["ranking"]["whole"]["up"])) > np.cos(np.radians(1.0))
+    part = trimesh.load(tmp_path / "out" / doc["parts"][0]["file"], force="mesh")
+    placed = costmodel.estimate(part, None, up=(0.0, 0.0, 1.0)).support_volume_mm3
+    assert placed == pytest.approx(doc["ranking"]["whole"]["support_volume_mm3"], abs=2.0)
