@@ -139,10 +139,10 @@ def test_pipeline_adds_cuts_and_whole_and_pareto_keeps_the_front():
     cuts = sorted((s for s in d.alternatives if s.source == "planar_cut"), key=lambda s: sup[id(s)])
     assert {id(s) for s in cuts[:3]} <= kept_ids  # the three cuts with the least support
     assert sum(1 for s in kept if s.source == "planar_cut") == 3
-    for s in kept:  # no kept cover has more parts and at least the support of another kept one
+    for s in kept:  # no kept cover has more parts and at least the support of another of its kind
         if s.source in ("cover", "slope_cover"):
             assert not any(o.part_count < s.part_count and sup[id(o)] <= sup[id(s)]
-                           for o in kept if o.source in ("cover", "slope_cover", "whole"))
+                           for o in kept if o.source == s.source or o.part_count == 1)
     # the whole is never worse than a cover it keeps: every kept cover supports less than the whole
     whole = next(s for s in kept if s.part_count == 1)
     assert sup[id(whole)] > 0

@@ -28,11 +28,13 @@ def support_cells(decomp, solution, *, slope_deg: float | None = None) -> int:
     return int(total)
 
 
-def pareto_alternatives(decomp, *, max_covers: int = 4, max_cuts: int = 3, slope_deg: float | None = None) -> list:
+def pareto_alternatives(decomp, *, max_covers: int = 3, max_cuts: int = 3, slope_deg: float | None = None) -> list:
     """The alternatives of ``decomp`` worth costing, in their input order.
 
     - the one-part whole (the cost reference), always;
-    - the covers on the (part count, support) Pareto front, at most ``max_covers``, fewest parts first;
+    - the covers on the (part count, support) Pareto front, at most ``max_covers``, fewest parts first,
+      one front for the paper's covers and one for the slope-aware covers (the voxel support is only
+      a proxy of the real cost, so one must not push the other out);
     - the ``max_cuts`` planar cuts with the least support, judged apart from the covers: a cut is an
       exact plane on the voxels and its parts are exactly what gets printed, whereas a cover's exported
       parts can differ from its voxels where a ragged label boundary is cut by one plane, so the voxel
@@ -46,11 +48,11 @@ def pareto_alternatives(decomp, *, max_covers: int = 4, max_cuts: int = 3, slope
     whole = [i for i in order if sols[i].part_count == 1][:1]
     cuts = [i for i in order if sols[i].source == "planar_cut" and i not in whole]
     cuts = sorted(cuts, key=lambda i: (sup[i], i))[:max_cuts]
-    covers, best = [], (sup[whole[0]] if whole else np.inf)
-    for i in order:
-        if i in whole or sols[i].source == "planar_cut":
-            continue
-        if sup[i] < best and len(covers) < max_covers:
-            covers.append(i)
-            best = sup[i]
+    covers = []
+    for source in ("cover", "slope_cover"):  # a front each: the slope-aware ones must not hide the paper's
+        best, n = (sup[whole[0]] if whole else np.inf), 0
+        for i in order:
+            if sols[i].source == source and i not in whole and sup[i] < best and n < max_covers:
+                covers.append(i)
+                best, n = sup[i], n + 1
     return [sols[i] for i in sorted(whole + cuts + covers)]
