@@ -132,7 +132,8 @@ def _run_child(f: Path, args, work: Path) -> None:
            "--rank", args.rank]
     if args.samples is not None:
         cmd += ["--samples", str(args.samples)]
-    cmd += sum((["--set", s] for s in args.set), [])
+    for item in args.set:
+        cmd += ["--set", item]
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
     try:
