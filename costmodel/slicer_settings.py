@@ -278,7 +278,7 @@ def _format_cura(value, kind: str | None) -> str:
     if kind == "bool" or isinstance(value, bool):
         return "true" if value else "false"
     if kind in ("int", "extruder", "optional_extruder"):
-        return str(int(round(float(value))))
+        return str(round(float(value)))
     if kind == "float":
         return _num(value)
     if isinstance(value, (list, tuple)):
@@ -354,7 +354,7 @@ def _resolve_impl(leaf: dict[str, str], nodes: dict[str, dict]) -> dict[str, str
         for name in names:
             if name in nodes:
                 scope[name] = value(name)
-        return eval(compile(tree, "<cura formula>", "eval"), scope)  # noqa: S307 - Cura's own definitions
+        return eval(compile(tree, "<cura formula>", "eval"), scope)  # Cura's own definition files
 
     out = dict(leaf)
     for key, node in nodes.items():
