@@ -39,12 +39,13 @@ def test_slope_deficit_known_answers_2d():
     d, _ = slope_deficit_batch(_rows([2 * h for h in range(H)])[None], 1.0)
     assert d[0] > 0
     # a T: bar of 41 x 10 on a 5-wide stem of height 10. The stem's neighbours (one cell either side)
-    # are within reach; the other 34 bar columns need 10 cells of support each
+    # are within reach; the other 34 bar columns need support down to row 1 (row 0, the base row, is
+    # forgiven as in eq. 4): 9 cells each
     t = np.zeros((H, 41), dtype=bool)
     t[:10, 18:23] = True
     t[10:] = True
     d, proj = slope_deficit_batch(t[None], 1.0)
-    assert d[0] == 34 * 10
+    assert d[0] == 34 * 9
     assert proj[0] == 5 * 20 + 36 * 19  # wing columns start at row 1 (base grace)
 
 
@@ -58,11 +59,11 @@ def test_slope_deficit_known_answers_3d():
     f[3:10, 8:13, 8:13] = True
     f[13:] = True
     d, _ = slope_deficit_batch(np.stack([m, f]), 1.0)
-    assert d[0] == 10 * (441 - 25 - 20)
-    assert d[1] == 25 * 3 + (441 - 25) * 10
+    assert d[0] == 9 * (441 - 25 - 20)
+    assert d[1] == 25 * 3 + (441 - 25) * 9
     # a wider reach (30 deg slope: 1.73 cells) also forgives the diagonal neighbours
     d, _ = slope_deficit_batch(m[None], reach_cells(30.0))
-    assert d[0] == 10 * (441 - 49)
+    assert d[0] == 9 * (441 - 49)
 
 
 def _tee_mesh(angle=0.0):

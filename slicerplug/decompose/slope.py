@@ -98,7 +98,8 @@ def slope_deficit_batch(inside: np.ndarray, reach: float) -> tuple[np.ndarray, n
     inside, h0, proj = _projection_batch(inside)
     q, H = inside.shape[:2]
     # overhang: a cell with no cell of the row below within reach (rows h0, h0 + 1 stand on the bed);
-    # its support runs down its column to the next material or the base row h0 (top-down sweep)
+    # its support runs down its column to the next material or to the base row h0 (top-down sweep);
+    # like eq. 4's projected region it stops one row above h0, so pym_slope >= pym
     offsets = _offsets(inside.ndim - 2, reach)
     deficit = np.zeros(q, dtype=np.int64)
     carry = np.zeros_like(inside[:, 0])
@@ -109,7 +110,7 @@ def slope_deficit_batch(inside: np.ndarray, reach: float) -> tuple[np.ndarray, n
         over[h <= h0 + 1] = False
         nxt = inside[:, h - 1]
         carry = (carry | over) & ~nxt
-        carry[h - 1 < h0] = False
+        carry[h - 1 <= h0] = False  # the base row: forgiven as in eq. 4 (one-row base grace)
         deficit += carry.reshape(q, -1).sum(axis=1)
         if h >= 2:
             below = _shift_or(inside[:, h - 2], offsets)
@@ -143,8 +144,8 @@ def candidate_slope_pym(dgrids: list[DirectionGrid], block_of_sample: np.ndarray
     candidate up-vector; column 2j is ``+u_j`` of ``dgrids[j]``, 2j+1 is ``-u_j``).
     Only candidates with ``floor <= strict pym < ceiling`` are evaluated (above ``ceiling`` a part
     passes the first threshold y* anyway), each along its ``top`` best strict up-vectors (a part that
-    is far from pyramidal along every up-vector does not become printable by a slope). Returns pym_slope : (p, 2m) (NaN where not evaluated) and
-    deficit : (p, 2m) int (-1 where not evaluated).
+    is far from pyramidal along every up-vector does not become printable by a slope).
+    Returns pym_slope : (p, 2m) (NaN where not evaluated) and deficit : (p, 2m) int (-1 there).
     """
     p, B = members.shape
     filled = np.where(np.isnan(pym_all), -np.inf, pym_all)
