@@ -127,6 +127,15 @@ _EXPORT_PART_KEYS = ("file", "to_print_frame", "volume_mm3", "up_source", "inter
                      "fits_bed")
 
 
+def _solid(part, whole) -> bool:
+    """``part`` has a volume and a height: more than a millionth of the whole's volume and extent."""
+    if len(part.faces) == 0:
+        return False
+    size = float(np.max(np.ptp(whole.vertices, axis=0)))
+    return abs(float(part.volume)) > 1e-6 * abs(float(whole.volume)) and \
+        float(np.min(np.ptp(part.vertices, axis=0))) > 1e-6 * size
+
+
 def _surplus_cuts(order: list[int], entries: list[dict], *, keep: int) -> set[int]:
     """Indices of planar-cut entries ranked below the ``keep`` best planar cuts (``order``: best first)."""
     cuts = [i for i in order if entries[i].get("source") == "planar_cut"]
@@ -163,8 +172,13 @@ def rank_summary(doc: dict, whole_mesh, out_dir: str | Path, *, profile=None, ra
         res = export_all(whole_mesh, grid, origin, pitch, ups, None, connectors="none", profile=prof, plate=False)
         by_index = {p.index: p.mesh for p in res.parts}
         alts.append({"parts": [by_index[i] for i in sorted(by_index)], "pd_score": entry.get("pd_score")})
-    ranked = sort_ranked(rank_alternatives(alts, whole_mesh, prof, rank=order.value), order.value,
-                         fewer_parts_first=float(doc.get("whole", {}).get("pyramidality", 1.0)) >= 0.9)
+    # an alternative whose cut leaves a flat or empty sliver as a part is no real alternative (the
+    # cost model cannot print a part of zero height); it is dropped, not allowed to fail the run
+    costable = [i for i, a in enumerate(alts) if a["parts"] and all(_solid(m, whole_mesh) for m in a["parts"])]
+    ranked = sort_ranked(rank_alternatives([alts[i] for i in costable], whole_mesh, prof, rank=order.value),
+                         order.value, fewer_parts_first=float(doc.get("whole", {}).get("pyramidality", 1.0)) >= 0.9)
+    for r in ranked:
+        r.index = costable[r.index]
     for r in ranked:
         e = entries[r.index]
         e["cost"] = r.to_dict()
@@ -198,7 +212,8 @@ def rank_summary(doc: dict, whole_mesh, out_dir: str | Path, *, profile=None, ra
     for k in ("estimated_saving", "deficit_saving", "saving_per_part"):
         doc[k] = entries[top][k]
     rest = [r.index for r in ranked[1:]]
-    dropped = _surplus_cuts([r.index for r in ranked], entries, keep=keep_cuts)
+    dropped = _surplus_cuts([r.index for r in ranked], entries, keep=keep_cuts) | (set(range(len(entries)))
+                                                                                   - set(costable))
     rest = [i for i in rest if i not in dropped]
     doc["alternatives"] = [entries[i] for i in rest]
     doc["ranking"] = {"rank": order.value, "order_from_input": [r.index for r in ranked],

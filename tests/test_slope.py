@@ -208,3 +208,15 @@ def test_a_one_part_answer_is_written_in_the_whole_models_best_orientation(tmp_p
     part = trimesh.load(tmp_path / "out" / doc["parts"][0]["file"], force="mesh")
     placed = costmodel.estimate(part, None, up=(0.0, 0.0, 1.0)).support_volume_mm3
     assert placed == pytest.approx(doc["ranking"]["whole"]["support_volume_mm3"], abs=2.0)
+
+
+def test_a_flat_sliver_is_no_part_to_cost():
+    """A cut along a flat face can leave a zero-height sliver; ranking drops such an alternative
+    instead of letting the cost model fail the whole run (idler_riser.STL did)."""
+    from slicerplug.ranking import _solid
+
+    whole = trimesh.creation.box((10, 10, 10))
+    flat = trimesh.Trimesh(vertices=[[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], faces=[[0, 1, 2], [1, 3, 2]])
+    assert not _solid(flat, whole)
+    assert not _solid(trimesh.Trimesh(), whole)
+    assert _solid(trimesh.creation.box((2, 3, 0.5)), whole)
