@@ -418,6 +418,20 @@ def _run_child(cmd: list[str], cache: Path, timeout_s: float, label: str) -> Non
     print(f"{label}: {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
 
 
+def _cached(work: Path, stem: str, child_args: list[str], label: str, args) -> tuple[dict, Path]:
+    """The cached whole + baseline result of one item (computed in a child process when missing), and the
+    path of its "ours" result, computed too when ``--phase all`` asks for it and the whole needs support."""
+    base_path, ours_path = work / f"base_{stem}.json", work / f"ours_{stem}.json"
+    if args.redo_ours and ours_path.exists():
+        ours_path.unlink()
+    need_base = not base_path.exists()
+    need_ours = args.phase == "all" and not ours_path.exists() and (
+        need_base or json.loads(base_path.read_text()).get("needs_support"))
+    if need_base or need_ours:
+        _run_child([sys.executable, __file__, *child_args], base_path if need_base else ours_path, args.timeout, label)
+    return json.loads(base_path.read_text()), ours_path
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--meshes", default=str(DATA), help="mesh folder (default ../shared/data/meshes)")
@@ -459,16 +473,7 @@ def main(argv=None) -> int:
     for f in files:
         if needing >= args.count:
             break
-        base_path, ours_path = work / f"base_{f.stem}.json", work / f"ours_{f.stem}.json"
-        if args.redo_ours and ours_path.exists():
-            ours_path.unlink()
-        need_base = not base_path.exists()
-        need_ours = args.phase == "all" and not ours_path.exists() and (
-            need_base or json.loads(base_path.read_text()).get("needs_support"))
-        if need_base or need_ours:
-            _run_child([sys.executable, __file__, "--one-mesh", str(f), *common],
-                       base_path if need_base else ours_path, args.timeout, f.name)
-        base = json.loads(base_path.read_text())
+        base, ours_path = _cached(work, f.stem, ["--one-mesh", str(f), *common], f.name, args)
         if "error" in base and "whole" not in base:
             print(f"{f.name}: {base['error']}", file=sys.stderr)
             continue
@@ -477,9 +482,8 @@ def main(argv=None) -> int:
         needing += 1
         o = json.loads(ours_path.read_text()) if ours_path.exists() else None
         rows.append((base, o))
-    skipped = [json.loads((work / f"base_{f.stem}.json").read_text())["mesh"] for f in files
-               if (work / f"base_{f.stem}.json").exists()
-               and not json.loads((work / f"base_{f.stem}.json").read_text()).get("needs_support")]
+    cached = [json.loads(p.read_text()) for p in (work / f"base_{f.stem}.json" for f in files) if p.exists()]
+    skipped = [b["mesh"] for b in cached if not b.get("needs_support")]
     from costmodel.profiles import load_profile
 
     print(f"profile {load_profile(None, overrides=args.set).name}{' ' + ' '.join(args.set) if args.set else ''}; "
@@ -498,16 +502,8 @@ def main(argv=None) -> int:
             if len(out2) >= args.cases2pd:
                 break
             tried = i + 1
-            base_path, ours_path = work / f"base_2pd_{i:02d}.json", work / f"ours_2pd_{i:02d}.json"
-            if args.redo_ours and ours_path.exists():
-                ours_path.unlink()
-            need_base = not base_path.exists()
-            need_ours = args.phase == "all" and not ours_path.exists() and (
-                need_base or json.loads(base_path.read_text()).get("needs_support"))
-            if need_base or need_ours:
-                _run_child([sys.executable, __file__, "--one-2pd", str(i), *common],
-                           base_path if need_base else ours_path, args.timeout, f"2pd {i}")
-            base = {"case": i, **json.loads(base_path.read_text())}
+            base, ours_path = _cached(work, f"2pd_{i:02d}", ["--one-2pd", str(i), *common], f"2pd {i}", args)
+            base = {"case": i, **base}
             if not base.get("needs_support", True):
                 continue
             out2.append((base, json.loads(ours_path.read_text()) if ours_path.exists() else None))

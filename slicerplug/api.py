@@ -14,6 +14,7 @@ from pathlib import Path
 from .decompose.pipeline import Decomposition, Params, decompose
 from .fileio import atomic_dir, atomic_write_json
 from .progress import Reporter, Silent
+from .ranking import RankBy
 from .shape import Shape, load_shape
 
 
@@ -57,7 +58,7 @@ def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, 
     progress = progress or Silent()
     shape: Shape = decomp.shape
     out_dir = Path(out_dir)
-    if rank and str(rank) != "pd_score" and shape.dimension == 3 and export:
+    if rank and RankBy.parse(rank, what="rank") is not RankBy.PD_SCORE and shape.dimension == 3 and export:
         from .decompose.alternatives import pareto_alternatives
 
         kept = pareto_alternatives(decomp)  # only these are worth cutting and costing

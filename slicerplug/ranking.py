@@ -57,7 +57,8 @@ class RankedAlternative:
         return d
 
 
-def rank_alternatives(alternatives, whole_mesh, profile=None, *, rank: str = "saving_per_part") -> list[RankedAlternative]:
+def rank_alternatives(alternatives, whole_mesh, profile=None, *, rank: str = "saving_per_part",
+                      fewer_parts_first: bool = True) -> list[RankedAlternative]:
     """Cost every alternative and sort them best first.
 
     alternatives : sequence of mappings with ``parts`` (list of trimesh meshes in their print frames,
@@ -74,18 +75,18 @@ def rank_alternatives(alternatives, whole_mesh, profile=None, *, rank: str = "sa
     for i, alt in enumerate(alternatives):
         if not alt.get("parts"):
             raise ValueError(f"alternative {i} has no parts")
-    return _rank_impl(alternatives, whole_mesh, profile, order)
+    return sort_ranked(_cost_impl(alternatives, whole_mesh, profile), order, fewer_parts_first=fewer_parts_first)
 
 
-def _rank_impl(alternatives, whole_mesh, profile, order: RankBy) -> list[RankedAlternative]:
+def _cost_impl(alternatives, whole_mesh, profile) -> list[RankedAlternative]:
     import costmodel
 
     out: list[RankedAlternative] = []
     whole_up = None
     for i, alt in enumerate(alternatives):
         parts = alt["parts"]
-        if len(parts) == 1 and whole_up is None:
-            whole_up = costmodel.compare(whole_mesh, parts, profile).whole.up
+        if len(parts) == 1 and whole_up is None:  # the whole's best orientation, searched once
+            whole_up = costmodel.estimate(whole_mesh, profile).up
         if len(parts) == 1:
             # one part is the model printed whole: in its best orientation, which saves nothing
             import trimesh
@@ -100,7 +101,7 @@ def _rank_impl(alternatives, whole_mesh, profile, order: RankBy) -> list[RankedA
         out.append(RankedAlternative(i, n, float(comp.saving), float(comp.saving) / n, comp.parts_filament_mm,
                                      comp.parts_support_filament_mm, comp.parts_support_volume_mm3, comp.parts_mass_g, comp.parts_cost,
                                      comp.parts_time_s, None if pd is None else float(pd), comp))
-    return sort_ranked(out, order)
+    return out
 
 
 def sort_ranked(ranked: list[RankedAlternative], rank: str = "saving_per_part", *,
@@ -175,8 +176,8 @@ def rank_summary(doc: dict, whole_mesh, out_dir: str | Path, *, profile=None, ra
     # an alternative whose cut leaves a flat or empty sliver as a part is no real alternative (the
     # cost model cannot print a part of zero height); it is dropped, not allowed to fail the run
     costable = [i for i, a in enumerate(alts) if a["parts"] and all(_solid(m, whole_mesh) for m in a["parts"])]
-    ranked = sort_ranked(rank_alternatives([alts[i] for i in costable], whole_mesh, prof, rank=order.value),
-                         order.value, fewer_parts_first=float(doc.get("whole", {}).get("pyramidality", 1.0)) >= 0.9)
+    ranked = rank_alternatives([alts[i] for i in costable], whole_mesh, prof, rank=order.value,
+                               fewer_parts_first=float(doc.get("whole", {}).get("pyramidality", 1.0)) >= 0.9)
     for r in ranked:
         r.index = costable[r.index]
     for r in ranked:

@@ -24,7 +24,8 @@ import numpy as np
 from costmodel.options import Choice
 
 from ..grid import BaseGrid, DirectionGrid, direction_grid
-from .slope import occupied_box, slope_deficit_batch, strict_deficit_batch
+from .pyramidality import occupied_box, strict_deficit_batch
+from .slope import slope_deficit_batch
 
 
 class CutCriterion(Choice):

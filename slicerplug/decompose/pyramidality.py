@@ -14,25 +14,61 @@ from ..grid import BaseGrid, DirectionGrid, direction_grid
 
 def raster_measures(dg: DirectionGrid, mask: np.ndarray) -> tuple[float, int, int]:
     """(pym, deficit cells, projected cells) of the samples ``mask`` : (n,) bool in raster ``dg``."""
-    cs = dg.cell_sample
-    H = cs.shape[0]
-    flat = cs.reshape(H, -1)
-    inside = flat >= 0
-    inside[inside] = mask[flat[inside]]
-    present = inside.any(axis=0)
-    if not present.any():
+    inside = mask_cells(dg, mask)
+    if inside is None:
         return 0.0, 0, 0
-    inside = inside[:, present]
-    if H > 2:
-        gap = ~inside[1:-1] & inside[:-2] & inside[2:]
-        inside[1:-1] |= gap
-    rows = np.arange(H)[:, None]
-    top = np.where(inside, rows, -1).max(axis=0)
-    bot = np.where(inside, rows, H).min(axis=0)
-    h0 = int(bot.min())
-    proj = int((top - np.minimum(bot, h0 + 1) + 1).sum())
-    deficit = max(proj - int(inside.sum()), 0)
-    return 1.0 - deficit / max(proj, 1), deficit, proj
+    d, p = strict_deficit_batch(inside[None])
+    d, p = int(d[0]), int(p[0])
+    return 1.0 - d / max(p, 1), d, p
+
+
+def mask_cells(dg: DirectionGrid, mask: np.ndarray) -> np.ndarray | None:
+    """Cells of raster ``dg`` whose sample is in ``mask`` : (n,) bool, cropped to their bounding box in
+    the base-plane axes (rows kept); None when there are none."""
+    cs = dg.cell_sample
+    inside = cs >= 0
+    inside[inside] = mask[cs[inside]]
+    if not inside.any():
+        return None
+    return inside[tuple([slice(None)] + occupied_box(inside)[1:])]
+
+
+def occupied_box(a: np.ndarray) -> list[slice]:
+    """Per axis, the slice spanning the True cells of ``a`` (which must have one)."""
+    sl = []
+    for ax in range(a.ndim):
+        other = tuple(i for i in range(a.ndim) if i != ax)
+        nz = np.flatnonzero(a.any(axis=other))
+        sl.append(slice(nz[0], nz[-1] + 1))
+    return sl
+
+
+def projection_batch(inside: np.ndarray):
+    """Gap-filled cells, lowest row h0 : (q,) and projected region : (q,) of a batch (eq. 4)."""
+    inside = inside.copy()
+    q, H = inside.shape[:2]
+    if H > 2:  # one-cell gaps inside a column are raster noise
+        inside[:, 1:-1] |= inside[:, :-2] & inside[:, 2:]
+    flat = inside.reshape(q, H, -1)
+    col_any = flat.any(axis=1)  # (q, C)
+    any_row = flat.any(axis=2)  # (q, H)
+    h0 = np.where(any_row.any(axis=1), any_row.argmax(axis=1), H)  # lowest occupied row of each part
+    # projected region from the base plane (with the one-row grace) to each column's top cell
+    bot = flat.argmax(axis=1)
+    top = H - 1 - flat[:, ::-1].argmax(axis=1)
+    base = np.minimum(bot, h0[:, None] + 1)
+    proj = np.where(col_any, top - base + 1, 0).sum(axis=1)
+    return inside, h0, proj
+
+
+def strict_deficit_batch(inside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's deficit (eq. 4) of a batch of parts: projected region minus the part's cells.
+
+    inside : (q, H, W[, D]) bool (axis 1 = up). Returns deficit : (q,) int and proj : (q,) int.
+    """
+    filled, _, proj = projection_batch(inside)
+    count = filled.reshape(len(filled), -1).sum(axis=1)
+    return np.maximum(proj - count, 0), proj
 
 
 def mask_deficit(grid: BaseGrid, mask: np.ndarray, up: np.ndarray, *, grids=None) -> tuple[float, int, int]:

@@ -21,9 +21,9 @@ import math
 import numpy as np
 
 from ..grid import DirectionGrid
+from .pyramidality import mask_cells, occupied_box, projection_batch
 
-__all__ = ["candidate_slope_pym", "occupied_box", "reach_cells", "slope_deficit_batch", "slope_measures",
-           "strict_deficit_batch"]
+__all__ = ["candidate_slope_pym", "reach_cells", "slope_deficit_batch", "slope_measures"]
 
 
 def reach_cells(threshold_deg: float) -> float:
@@ -61,41 +61,13 @@ def _shift_or(a: np.ndarray, offsets) -> np.ndarray:
     return out
 
 
-def _projection_batch(inside: np.ndarray):
-    """Gap-filled cells, lowest row h0 : (q,) and projected region : (q,) of a batch (eq. 4)."""
-    inside = inside.copy()
-    q, H = inside.shape[:2]
-    if H > 2:  # one-cell gaps inside a column are raster noise
-        inside[:, 1:-1] |= inside[:, :-2] & inside[:, 2:]
-    flat = inside.reshape(q, H, -1)
-    col_any = flat.any(axis=1)  # (q, C)
-    any_row = flat.any(axis=2)  # (q, H)
-    h0 = np.where(any_row.any(axis=1), any_row.argmax(axis=1), H)  # lowest occupied row of each part
-    # projected region with the one-row base grace, as in pyramidality.raster_measures
-    bot = flat.argmax(axis=1)
-    top = H - 1 - flat[:, ::-1].argmax(axis=1)
-    base = np.minimum(bot, h0[:, None] + 1)
-    proj = np.where(col_any, top - base + 1, 0).sum(axis=1)
-    return inside, h0, proj
-
-
-def strict_deficit_batch(inside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The paper's deficit (eq. 4, as :func:`.pyramidality.raster_measures`) of a batch of parts.
-
-    inside : (q, H, W[, D]) bool (axis 1 = up). Returns deficit : (q,) int and proj : (q,) int.
-    """
-    filled, _, proj = _projection_batch(inside)
-    count = filled.reshape(len(filled), -1).sum(axis=1)
-    return np.maximum(proj - count, 0), proj
-
-
 def slope_deficit_batch(inside: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
     """Slope deficit and projected region of a batch of parts on one rotated raster.
 
     inside : (q, H, W[, D]) bool — cells of each part (axis 1 = up, row 0 at the bottom)
     Returns deficit : (q,) int support cells and proj : (q,) int projected-region cells (eq. 4).
     """
-    inside, h0, proj = _projection_batch(inside)
+    inside, h0, proj = projection_batch(inside)
     q, H = inside.shape[:2]
     # overhang: a cell with no cell of the row below within reach (rows h0, h0 + 1 stand on the bed);
     # its support runs down its column to the next material or to the base row h0 (top-down sweep);
@@ -119,20 +91,12 @@ def slope_deficit_batch(inside: np.ndarray, reach: float) -> tuple[np.ndarray, n
 
 def slope_measures(dg: DirectionGrid, mask: np.ndarray, reach: float) -> tuple[float, int, int]:
     """(pym_slope, slope deficit cells, projected cells) of the samples ``mask`` : (n,) bool."""
-    cs = dg.cell_sample
-    inside = cs >= 0
-    inside[inside] = mask[cs[inside]]
-    if not inside.any():
+    inside = mask_cells(dg, mask)
+    if inside is None:
         return 0.0, 0, 0
-    inside = _crop(inside)
     d, p = slope_deficit_batch(inside[None], reach)
     d, p = int(d[0]), int(p[0])
     return 1.0 - d / max(p, 1), d, p
-
-
-def _crop(a: np.ndarray) -> np.ndarray:
-    """``a`` cropped to the bounding box of its True cells in the base-plane axes (rows kept)."""
-    return a[tuple([slice(None)] + occupied_box(a)[1:])]
 
 
 def candidate_slope_pym(dgrids: list[DirectionGrid], block_of_sample: np.ndarray, members: np.ndarray,
@@ -180,13 +144,3 @@ def candidate_slope_pym(dgrids: list[DirectionGrid], block_of_sample: np.ndarray
                 out_def[cand[r], col[r]] = d
                 out_pym[cand[r], col[r]] = 1.0 - d / np.maximum(pr, 1)
     return out_pym, out_def
-
-
-def occupied_box(a: np.ndarray) -> list[slice]:
-    """Per axis, the slice spanning the True cells of ``a`` (which must have one)."""
-    sl = []
-    for ax in range(a.ndim):
-        other = tuple(i for i in range(a.ndim) if i != ax)
-        nz = np.flatnonzero(a.any(axis=other))
-        sl.append(slice(nz[0], nz[-1] + 1))
-    return sl

@@ -16,7 +16,7 @@ import numpy as np
 from ..grid import BaseGrid, direction_grid
 from . import blocks as blk
 from .planarcut import best_planar_cuts
-from .pyramidality import mask_deficit
+from .pyramidality import raster_measures
 from .refine import tune_interfaces
 from .slope import reach_cells, slope_measures
 
@@ -95,12 +95,9 @@ def _best_part(grid, index: int, msk: np.ndarray, options, *, cell_vol, grids, r
     """The part ``msk`` along the most pyramidal of ``options`` (slope-aware when ``reach`` is set)."""
     best = None
     for u in options:
-        if reach is not None:
-            score = slope_measures(grids(u) if grids is not None else direction_grid(grid, u), msk, reach)[0]
-        else:
-            score = None
-        pym, deficit, _ = mask_deficit(grid, msk, u, grids=grids)
-        key = pym if score is None else score
+        dg = grids(u) if grids is not None else direction_grid(grid, u)
+        pym, deficit, _ = raster_measures(dg, msk)
+        key = pym if reach is None else slope_measures(dg, msk, reach)[0]
         if best is None or key > best[0] + 1e-9:
             best = (key, u, pym, deficit)
     _, u, pym, deficit = best
