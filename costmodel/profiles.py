@@ -286,8 +286,14 @@ def from_mapping(values: dict, *, base: PrinterProfile | None = None, source: st
 
 # -- shipped profiles ---------------------------------------------------------------------------------
 def profiles_dir() -> Path:
-    """The folder of shipped ``NAME.toml`` profiles (the repository's ``profiles/``)."""
-    return Path(__file__).resolve().parent.parent / "profiles"
+    """The folder of shipped ``NAME.toml`` profiles.
+
+    In a checkout that is the repository's top-level ``profiles/``; an installed wheel carries the same
+    files as package data in ``costmodel/shipped_profiles/`` (``setup.py`` maps the folder there).
+    """
+    here = Path(__file__).resolve().parent
+    installed = here / "shipped_profiles"
+    return installed if installed.is_dir() else here.parent / "profiles"
 
 
 def available_profiles() -> list[str]:
