@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 
 from slicerplug.batch import BatchOptions, run_batch  # noqa: E402
 from slicerplug.decompose.pipeline import Params  # noqa: E402
-from slicerplug.shape import MESH_SUFFIXES  # noqa: E402
+from slicerplug.input.shape import MESH_SUFFIXES  # noqa: E402
 
 
 def _models(data: Path, n: int) -> list[Path]:

@@ -1,6 +1,6 @@
 """The paper's 2PD test (§5 "2-pyramidality"), on shapes built to have an exact 2-part decomposition.
 
-For each case: a synthetic shape at a random rotation/translation (slicerplug.synthetic), decomposed
+For each case: a synthetic shape at a random rotation/translation (slicerplug.testing.synthetic), decomposed
 with the exact method and with the greedy baseline. A case succeeds when the decomposition has 2 parts,
 each with pyramidality >= 0.9 along its reported up-vector measured on a fine grid of the exact part
 geometry (2D: the part polygons; 3D: the exported part meshes, whose +z is the up-vector), the parts
@@ -26,8 +26,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from slicerplug import synthetic  # noqa: E402
 from slicerplug.api import slope_params, write_result  # noqa: E402
 from slicerplug.decompose.pipeline import Params, decompose  # noqa: E402
-from slicerplug.shape import shape_from_mesh, shape_from_polygon  # noqa: E402
-from slicerplug.summary import part_polygons  # noqa: E402
+from slicerplug.input.shape import shape_from_mesh, shape_from_polygon  # noqa: E402
+from slicerplug.result.summary import part_polygons  # noqa: E402
 
 
 def check_2d(poly, decomp, sol):

@@ -35,7 +35,7 @@ print(json.dumps({"import_s": t1 - t0, "run_s": t2 - t1, "stages": doc["timing_s
 def make_inputs(tmp: Path) -> dict[str, Path]:
 
     sys.path.insert(0, str(ROOT))
-    from slicerplug import synthetic
+    from slicerplug.testing import synthetic
 
     out = {}
     for i, fam in enumerate(("letter_h", "house", "dumbbell")):

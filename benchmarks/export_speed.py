@@ -24,9 +24,9 @@ from manifold3d import Manifold
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from slicerplug.containment import points_inside  # noqa: E402
-from slicerplug.cutting import to_manifold, to_trimesh  # noqa: E402
-from slicerplug.export import export_all  # noqa: E402
+from slicerplug.geometry.containment import points_inside  # noqa: E402
+from slicerplug.parts.cutting import to_manifold, to_trimesh  # noqa: E402
+from slicerplug.parts.export import export_all  # noqa: E402
 
 
 def cross_mesh(target_tris: int = 50_000) -> trimesh.Trimesh:
@@ -130,8 +130,8 @@ def run(mesh, labels, origin, pitch, ups, connectors, repeats=5):
 def real_meshes(paths, *, max_parts: int) -> int:
     """Decompose each mesh with the engine, export the best and every alternative, judge them."""
     from slicerplug.decompose.pipeline import Params, decompose
-    from slicerplug.shape import load_shape
-    from slicerplug.summary import label_grid
+    from slicerplug.input.shape import load_shape
+    from slicerplug.result.summary import label_grid
 
     print("| mesh | triangles | solution | labels | parts | export time (s) | watertight | volume error % | "
           "overlap % | max interface dev % of part | interfaces > 1 % | lowest face z=0 |")

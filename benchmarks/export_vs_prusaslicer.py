@@ -4,11 +4,11 @@ all sliced by PrusaSlicer 2.5 with auto supports and measured by our G-code eval
 Per mesh of ``--meshes`` (smallest files first; meshes smaller than 20 mm or larger than 150 mm scaled
 to 50 mm with ``planar_cut_baseline.scaled``), in a child process with a timeout:
 
-- **whole**: sliced in the cost model's best orientation (what ``slicerplug.verify`` uses) and in each
+- **whole**: sliced in the cost model's best orientation (what ``slicerplug.verify.compare`` uses) and in each
   of the 6 axis orientations; a mesh whose whole needs < 5 mm3 of support in the cost model's
   orientation is reported as "needs no support" and not counted.
 - **ours**: ``slicerplug.api.decompose_file`` with the defaults of ``slicerplug decompose`` (cost-model
-  ranking ``saving_per_part``, connectors pins), then ``slicerplug.verify.verify_summary`` (PrusaSlicer):
+  ranking ``saving_per_part``, connectors pins), then ``slicerplug.verify.compare.verify_summary`` (PrusaSlicer):
   every exported part sliced as written; measured saving = 1 - support(parts) / support(whole),
   ``estimated_saving`` from summary.json, gap = measured - estimated (points). Pins are not sliced.
 - **baseline**: axis-normal planes (x, y, z) at 7 heights (10 %..90 % of the extent) cut with
@@ -17,7 +17,7 @@ to 50 mm with ``planar_cut_baseline.scaled``), in a child process with a timeout
   With ``--baseline-cuts K`` (or automatically when the whole takes > ``--slow-slice`` s to slice) only
   the K cuts with the least cost-model support are sliced.
 
-The 3D shapes with an exact 2-part decomposition (``slicerplug.synthetic.random_2pd``, the generator
+The 3D shapes with an exact 2-part decomposition (``slicerplug.testing.synthetic.random_2pd``, the generator
 of benchmarks/decomposition_2pd.py, seeds ``--seed`` + i) are judged the same way: ours must cut
 the support filament by >= 80 % against the whole in its best orientation (the least measured
 support of the cost model's orientation and the 6 axes); the ground-truth 2-part cut is sliced too.
@@ -53,7 +53,7 @@ DATA = HERE.parents[1] / "shared" / "data" / "meshes"
 SUFFIXES = (".stl", ".obj", ".off", ".ply")
 AXES6 = ((0, 0, 1), (0, 0, -1), (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0))
 FRACTIONS = np.linspace(0.1, 0.9, 7)
-MIN_SUPPORT_MM3 = 5.0  # below this the whole "needs no support" (as in slicerplug.verify)
+MIN_SUPPORT_MM3 = 5.0  # below this the whole "needs no support" (as in slicerplug.verify.compare)
 TIE_MM3, TIE_SHARE = 5.0, 0.05  # ours and the baseline tie within max(5 mm3, 5 % of the larger)
 
 
@@ -68,7 +68,7 @@ class Ctx:
 
 def _context(sets: list[str], folder: Path, jobs: int, timeout_s: float) -> Ctx:
     from costmodel.profiles import load_profile
-    from slicerplug.slicers import find_slicer, write_settings
+    from slicerplug.verify.slicers import find_slicer, write_settings
 
     tool = find_slicer("prusaslicer")
     prof = load_profile(None, overrides=sets)
@@ -94,7 +94,7 @@ def _placed(mesh: trimesh.Trimesh, up) -> trimesh.Trimesh:
 
 def slice_many(ctx: Ctx, items: list[tuple[str, trimesh.Trimesh]], folder: Path, *, planner: bool) -> dict:
     """Slice each (key, placed mesh) with PrusaSlicer; {key: measured dict or {"error": ...}}."""
-    from slicerplug.slicers import slice_stl
+    from slicerplug.verify.slicers import slice_stl
 
     def one(key, mesh):
         stl, gcode = folder / f"{key}.stl", folder / f"{key}.gcode"
@@ -137,7 +137,7 @@ def best_whole_support(base: dict, key: str = "support_volume_mm3") -> float | N
 
 def planar_cuts(mesh: trimesh.Trimesh) -> list[dict]:
     """Every axis-normal cut at FRACTIONS: {"cut", "above", "below"} with both halves placed cut face down."""
-    from slicerplug.cutting import checked, to_manifold, to_trimesh
+    from slicerplug.parts.cutting import checked, to_manifold, to_trimesh
 
     solid = to_manifold(mesh)
     lo, hi = mesh.bounds
@@ -193,7 +193,7 @@ def baseline(ctx: Ctx, mesh: trimesh.Trimesh, folder: Path, *, max_cuts: int) ->
 def ours(ctx: Ctx, model: Path, out: Path) -> dict:
     """decompose_file with the CLI's defaults + verify_summary with PrusaSlicer."""
     from slicerplug.api import decompose_file
-    from slicerplug.verify import verify_summary
+    from slicerplug.verify.compare import verify_summary
 
     t0 = time.perf_counter()
     doc = decompose_file(model, out, profile=ctx.profile, rank="saving_per_part", picture=False)
@@ -259,7 +259,7 @@ def child_mesh(src: Path, work: Path, args) -> None:
 
 
 def child_2pd(i: int, work: Path, args) -> None:
-    from slicerplug import synthetic
+    from slicerplug.testing import synthetic
 
     folder = work / f"2pd_{i:02d}"
     folder.mkdir(parents=True, exist_ok=True)
@@ -509,7 +509,7 @@ def main(argv=None) -> int:
             out2.append((base, json.loads(ours_path.read_text()) if ours_path.exists() else None))
         if args.phase == "base":
             return 0
-        print("\n3D shapes with an exact 2-part decomposition (slicerplug.synthetic.random_2pd, seeds "
+        print("\n3D shapes with an exact 2-part decomposition (slicerplug.testing.synthetic.random_2pd, seeds "
               f"{args.seed}..{args.seed + tried - 1}, the {len(out2)} whose whole needs support in the cost model's "
               "orientation; support filament, mm; savings against the whole in its best measured orientation):\n")
         print("\n".join(twopd_table(out2)))

@@ -1,4 +1,4 @@
-"""Load every shape in ../shared/data with slicerplug.shape.load_shape; time it; list failures.
+"""Load every shape in ../shared/data with slicerplug.input.shape.load_shape; time it; list failures.
 
     python benchmarks/input_loading.py [DATA_DIR]
 
@@ -18,8 +18,8 @@ import trimesh
 from PIL import Image
 
 from slicerplug.errors import InputError
-from slicerplug.shape import load_shape
-from slicerplug.silhouette import trace_mask
+from slicerplug.input.shape import load_shape
+from slicerplug.input.silhouette import trace_mask
 
 DEFAULT = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 

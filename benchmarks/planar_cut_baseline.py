@@ -24,8 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import costmodel  # noqa: E402
 from costmodel.cost import place  # noqa: E402
 from slicerplug.api import decompose_file  # noqa: E402
-from slicerplug.cutting import to_manifold, to_trimesh  # noqa: E402
-from slicerplug.shape import shape_from_mesh  # noqa: E402
+from slicerplug.parts.cutting import to_manifold, to_trimesh  # noqa: E402
+from slicerplug.input.shape import shape_from_mesh  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "meshes"
 DEFAULT = ("over_t.stl,mushroom.off,f_shape.stl,hook.stl,coat_hook.stl,angle_block.STL,overhang.obj,bridge.obj,"

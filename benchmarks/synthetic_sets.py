@@ -20,7 +20,7 @@ import shapely
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from slicerplug.synthetic import (FAMILIES_2D, FAMILIES_3D, best_pyramidality, candidate_ups,  # noqa: E402
+from slicerplug.testing.synthetic import (FAMILIES_2D, FAMILIES_3D, best_pyramidality, candidate_ups,  # noqa: E402
                                   coverage_and_overlap, generate, pyramidality)
 
 

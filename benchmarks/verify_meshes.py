@@ -3,7 +3,7 @@
 For each mesh of ``--meshes`` (default ../shared/data/meshes, read-only), smallest files first: scale it so
 its largest extent is ``--size`` mm when it is smaller than 20 mm or larger than 150 mm (unit meshes),
 decompose it with the default settings (``slicerplug.api.decompose_file``: engine default samples, the
-cost-model ranking), then ``slicerplug.verify.verify_summary`` with each slicer of ``--slicers``.
+cost-model ranking), then ``slicerplug.verify.compare.verify_summary`` with each slicer of ``--slicers``.
 
 *estimated* is summary.json ``estimated_saving`` (the cost model's saving of the chosen alternative);
 *measured* = 1 - support(parts) / support(whole) on the support plastic in the slicer's G-code (the whole
@@ -58,7 +58,7 @@ def one(mesh_path: str, work: str, *, size_mm: float, samples: int | None, sets:
     from costmodel.profiles import load_profile
     from slicerplug.api import decompose_file
     from slicerplug.decompose.pipeline import Params
-    from slicerplug.verify import verify_summary
+    from slicerplug.verify.compare import verify_summary
 
     src = Path(mesh_path)
     out = Path(work) / src.stem

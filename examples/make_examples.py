@@ -16,7 +16,7 @@ import shapely
 import shapely.affinity
 
 from slicerplug.fileio import atomic_write_bytes, atomic_write_text
-from slicerplug.synthetic import generate, mushroom_mesh
+from slicerplug.testing.synthetic import generate, mushroom_mesh
 
 HERE = Path(__file__).resolve().parent
 

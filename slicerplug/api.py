@@ -14,8 +14,8 @@ from pathlib import Path
 from .decompose.pipeline import Decomposition, Params, decompose
 from .fileio import atomic_dir, atomic_write_json
 from .progress import Reporter, Silent
-from .ranking import RankBy
-from .shape import Shape, load_shape
+from .result.ranking import RankBy
+from .input.shape import Shape, load_shape
 
 
 def decompose_file(input_path: str | Path, out_dir: str | Path, *, params: Params = Params(),
@@ -53,7 +53,8 @@ def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, 
                  connectors: str = "pins", profile=None, rank: str | None = None, picture: bool = True,
                  progress: Reporter | None = None, t0: float | None = None) -> dict:
     """Write summary.json, labels.npz, picture and (3D) parts of ``decomp`` into ``out_dir``."""
-    from . import render, summary
+    from . import render
+    from .result import summary
 
     progress = progress or Silent()
     shape: Shape = decomp.shape
@@ -69,7 +70,7 @@ def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, 
             for ai, sol in enumerate(decomp.alternatives):
                 polygons[ai] = summary.part_polygons(decomp, sol)
         elif export:
-            from .export import export_all
+            from .parts.export import export_all
 
             progress.stage("exporting parts")
             labels = summary.label_grid(decomp, decomp.best)
@@ -92,7 +93,7 @@ def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, 
             (tmp / "decomposition.png").write_bytes(png)
             doc["picture"] = "decomposition.png"
         if rank and shape.dimension == 3 and export:
-            from .ranking import rank_summary
+            from .result.ranking import rank_summary
 
             progress.stage("ranking by the cost model")
             doc = rank_summary(doc, shape.mesh, tmp, profile=profile, rank=rank, connectors=connectors)

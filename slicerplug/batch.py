@@ -32,7 +32,7 @@ from .decompose.pipeline import Params
 from .errors import InputError, SlicerplugError
 from .fileio import atomic_write_bytes, atomic_write_json, atomic_write_text
 from .progress import Reporter, Silent
-from .shape import SUPPORTED_SUFFIXES
+from .input.shape import SUPPORTED_SUFFIXES
 
 DONE_MARKER = "result.json"
 COLUMNS = ("model", "dimension", "status", "error", "part_count",
@@ -182,7 +182,7 @@ def process_model(input_path: str | os.PathLike, out_root: str | os.PathLike, mo
 def _process_impl(path: Path, work: Path, options: BatchOptions, t0: float) -> dict:
     from .api import write_result
     from .decompose.pipeline import decompose
-    from .shape import load_shape
+    from .input.shape import load_shape
 
     shape = load_shape(path)
     decomp = decompose(shape, options.params)

@@ -8,15 +8,15 @@ import pytest
 import shapely
 import shapely.affinity as aff
 
-from slicerplug import synthetic
+from slicerplug.testing import synthetic
 from slicerplug.cli import main
 from slicerplug.decompose.capacity import column_runs, direction_bases
 from slicerplug.decompose.cover import solve_covers
 from slicerplug.decompose.pipeline import Params, decompose
 from slicerplug.decompose.voting import _segmented_vote, form_cells, sharpen
-from slicerplug.grid import base_grid, direction_grid, rasterize_polygon, voxelize_mesh
-from slicerplug.shape import shape_from_mesh, shape_from_polygon
-from slicerplug.summary import part_polygons
+from slicerplug.geometry.grid import base_grid, direction_grid, rasterize_polygon, voxelize_mesh
+from slicerplug.input.shape import shape_from_mesh, shape_from_polygon
+from slicerplug.result.summary import part_polygons
 
 
 def i_beam(angle_deg: float = 0.0, shift=(0.0, 0.0)):

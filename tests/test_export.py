@@ -10,12 +10,12 @@ import pytest
 import trimesh
 from manifold3d import Manifold
 
-from slicerplug.containment import points_inside
-from slicerplug.cutting import interface_patches, to_manifold, to_trimesh
+from slicerplug.geometry.containment import points_inside
+from slicerplug.parts.cutting import interface_patches, to_manifold, to_trimesh
 from slicerplug.errors import ExportError
-from slicerplug.export import export_all, export_parts
-from slicerplug.placement import pack, rotation_to_z
-from slicerplug.threemf import PlateObject, plate_3mf_bytes
+from slicerplug.parts.export import export_all, export_parts
+from slicerplug.parts.placement import pack, rotation_to_z
+from slicerplug.parts.threemf import PlateObject, plate_3mf_bytes
 
 PRUSA = shutil.which("prusa-slicer")
 

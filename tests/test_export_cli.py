@@ -9,9 +9,9 @@ import trimesh
 from manifold3d import Manifold
 
 from slicerplug.cli import main
-from slicerplug.containment import points_inside
-from slicerplug.cutting import to_trimesh
-from slicerplug.export import export_all
+from slicerplug.geometry.containment import points_inside
+from slicerplug.parts.cutting import to_trimesh
+from slicerplug.parts.export import export_all
 
 
 def _mushroom_run(folder):
@@ -82,7 +82,7 @@ def test_export_command_errors_are_one_line(tmp_path, capsys):
 def test_rank_alternatives_prefers_the_support_free_cut():
     from costmodel.profiles import load_profile
 
-    from slicerplug.ranking import rank_alternatives, sort_ranked
+    from slicerplug.result.ranking import rank_alternatives, sort_ranked
 
     stem = Manifold.cylinder(20, 6, 6, 48)
     cap = Manifold.sphere(15, 64).trim_by_plane((0, 0, 1), 0).translate((0, 0, 20))

@@ -1,4 +1,4 @@
-"""Input loading (slicerplug.shape): formats, repairs and every failure mode, on generated fixtures."""
+"""Input loading (slicerplug.input.shape): formats, repairs and every failure mode, on generated fixtures."""
 from __future__ import annotations
 
 import json
@@ -10,8 +10,8 @@ import trimesh
 from PIL import Image
 
 from slicerplug.errors import InputError
-from slicerplug.shape import SUPPORTED_SUFFIXES, Shape, load_shape, shape_from_mesh, shape_from_polygon
-from slicerplug.synthetic import cube_mesh, mushroom_mesh
+from slicerplug.input.shape import SUPPORTED_SUFFIXES, Shape, load_shape, shape_from_mesh, shape_from_polygon
+from slicerplug.testing.synthetic import cube_mesh, mushroom_mesh
 
 # ----------------------------------------------------------------------------- helpers
 

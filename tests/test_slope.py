@@ -10,8 +10,8 @@ from slicerplug.decompose.pipeline import Params, decompose
 from slicerplug.decompose.planarcut import best_planar_cuts
 from slicerplug.decompose.pyramidality import mask_deficit
 from slicerplug.decompose.slope import reach_cells, slope_deficit_batch, slope_measures
-from slicerplug.grid import base_grid, direction_grid, voxelize_mesh
-from slicerplug.shape import shape_from_mesh
+from slicerplug.geometry.grid import base_grid, direction_grid, voxelize_mesh
+from slicerplug.input.shape import shape_from_mesh
 
 
 def test_reach_of_common_slopes():
@@ -67,7 +67,7 @@ def test_slope_deficit_known_answers_3d():
 
 
 def _tee_mesh(angle=0.0):
-    from slicerplug.cutting import to_manifold, to_trimesh
+    from slicerplug.parts.cutting import to_manifold, to_trimesh
 
     bar = trimesh.creation.box((40, 10, 6))
     bar.apply_translation((0, 0, 23))
@@ -82,7 +82,7 @@ def _tee_mesh(angle=0.0):
 def _dumbbell_mesh():
     """Two discs (r 12, 5 high) joined by a rod (r 3, 10 long) along z: needs support in every axis
     orientation; a cut through the rod leaves two halves that stand on their discs."""
-    from slicerplug.cutting import to_manifold, to_trimesh
+    from slicerplug.parts.cutting import to_manifold, to_trimesh
 
     lo = trimesh.creation.cylinder(radius=12, height=5, sections=48)
     lo.apply_translation((0, 0, 2.5))
@@ -157,7 +157,7 @@ def test_strict_cut_finds_an_exact_2pd_plane_of_a_rotated_house():
     decompositions: the eave plane (roof up, body upside down) and a vertical plane through the
     ridge (each half lying on its cut face narrows upward). The best strict cut must be one of them,
     with both halves pyramidal along their +-normal."""
-    from slicerplug import synthetic
+    from slicerplug.testing import synthetic
     from slicerplug.decompose.pipeline import shape_grid, shape_ups
 
     for seed in (7, 9):
@@ -173,7 +173,7 @@ def test_strict_cut_finds_an_exact_2pd_plane_of_a_rotated_house():
 
 
 def test_ties_in_real_cost_go_to_fewer_parts_or_to_the_papers_order():
-    from slicerplug.ranking import RankedAlternative, sort_ranked
+    from slicerplug.result.ranking import RankedAlternative, sort_ranked
 
     def alt(i, n, saving=0.0, support=0.0):
         return RankedAlternative(index=i, part_count=n, saving=saving, saving_per_part=saving / n, filament_mm=1.0,
@@ -213,7 +213,7 @@ def test_a_one_part_answer_is_written_in_the_whole_models_best_orientation(tmp_p
 def test_a_flat_sliver_is_no_part_to_cost():
     """A cut along a flat face can leave a zero-height sliver; ranking drops such an alternative
     instead of letting the cost model fail the whole run (idler_riser.STL did)."""
-    from slicerplug.ranking import _solid
+    from slicerplug.result.ranking import _solid
 
     whole = trimesh.creation.box((10, 10, 10))
     flat = trimesh.Trimesh(vertices=[[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], faces=[[0, 1, 2], [1, 3, 2]])

@@ -1,4 +1,4 @@
-"""Synthetic 2PD ground truth (slicerplug.synthetic) and the independent pyramidality evaluator."""
+"""Synthetic 2PD ground truth (slicerplug.testing.synthetic) and the independent pyramidality evaluator."""
 from __future__ import annotations
 
 import numpy as np
@@ -7,7 +7,7 @@ import shapely
 import shapely.affinity
 import trimesh
 
-from slicerplug.synthetic import (FAMILIES_2D, FAMILIES_3D, best_pyramidality, candidate_ups, coverage_and_overlap,
+from slicerplug.testing.synthetic import (FAMILIES_2D, FAMILIES_3D, best_pyramidality, candidate_ups, coverage_and_overlap,
                                   cube_mesh, generate, mushroom_mesh, pyramidal_measures, pyramidality, random_2pd,
                                   random_rotation)
 

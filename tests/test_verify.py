@@ -21,9 +21,9 @@ import trimesh
 
 from slicerplug.cli import main
 from slicerplug.errors import SlicerNotFound
-from slicerplug.slicers import SlicerKind, cura_resource_dirs, find_slicer
-from slicerplug.synthetic import cube_mesh, mushroom_mesh
-from slicerplug.verify import verify_summary
+from slicerplug.verify.slicers import SlicerKind, cura_resource_dirs, find_slicer
+from slicerplug.testing.synthetic import cube_mesh, mushroom_mesh
+from slicerplug.verify.compare import verify_summary
 
 HAVE_PRUSA = shutil.which("prusa-slicer") is not None or shutil.which("PrusaSlicer") is not None
 HAVE_CURA = shutil.which("CuraEngine") is not None and cura_resource_dirs() is not None
@@ -286,7 +286,7 @@ def test_resolve_cura_formulas(tmp_path):
 @needs_cura
 def test_cura_command_resolves_leaked_defaults():
     """fdmprinter's default_value leaks (support_wall_count 1, concentric roofs) are replaced by formulas."""
-    from slicerplug.slicers import cura_settings, slicer_command
+    from slicerplug.verify.slicers import cura_settings, slicer_command
 
     prof = _profile()
     tool = find_slicer("curaengine")

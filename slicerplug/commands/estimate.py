@@ -24,7 +24,7 @@ def register(subparsers) -> None:
 
 
 def _load_mesh(path: str):
-    from slicerplug.shape import load_shape
+    from slicerplug.input.shape import load_shape
 
     shape = load_shape(path)
     if shape.dimension != 3 or shape.mesh is None:

@@ -38,7 +38,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..export import ConnectorKind, export_all
+    from ..parts.export import ConnectorKind, export_all
     from ..fileio import atomic_dir, atomic_write_bytes, atomic_write_json
     from ..progress import reporter
 
@@ -137,7 +137,7 @@ def _read_labels(path: Path, key: str):
 
 
 def _read_input_mesh(doc: dict, summary_path: Path):
-    from ..shape import load_shape
+    from ..input.shape import load_shape
 
     name = doc.get("input")
     if not name:

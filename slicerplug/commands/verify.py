@@ -45,8 +45,8 @@ def run(args: argparse.Namespace) -> int:
     from costmodel.profiles import load_profile
 
     from ..progress import reporter
-    from ..slicers import find_slicer
-    from ..verify import verify_summary
+    from ..verify.slicers import find_slicer
+    from ..verify.compare import verify_summary
 
     profile = load_profile(args.profile, overrides=args.set)
     find_slicer(args.slicer, path=args.slicer_path)  # fail fast (exit 2) before any decomposition
@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
 def _verify_model(src: Path, args, profile, rep) -> dict:
     from ..api import decompose_file
     from ..decompose.pipeline import Params
-    from ..verify import verify_summary
+    from ..verify.compare import verify_summary
 
     kw = dict(slicer=args.slicer, slicer_path=args.slicer_path, profile=profile, jobs=args.jobs,
               keep_gcode=args.keep_gcode, timeout_s=args.timeout, progress=rep)

@@ -1,7 +1,7 @@
 """Which alternatives are worth costing: the part-count / support Pareto front.
 
 The exact cover returns one cover per part count (§4.4), the slope-aware covers and the planar cuts
-add more; costing each with the cost model (:mod:`slicerplug.ranking`) means cutting and slicing every
+add more; costing each with the cost model (:mod:`slicerplug.result.ranking`) means cutting and slicing every
 part. An alternative with more parts *and* at least as much support as one with fewer parts loses
 under every cost criterion, so only the Pareto front in (part count, support) is kept. Support is
 read off the voxels: the slope-aware deficit (:mod:`.slope`) of each part along its up-vector.
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..grid import direction_grid
+from ..geometry.grid import direction_grid
 from .slope import reach_cells, slope_measures
 
 

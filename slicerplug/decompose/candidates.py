@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 
-from ..grid import DirectionGrid
+from ..geometry.grid import DirectionGrid
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ..grid import DirectionGrid
+from ..geometry.grid import DirectionGrid
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ import time
 import numpy as np
 from scipy import sparse
 
-from ..grid import DirectionGrids
+from ..geometry.grid import DirectionGrids
 from .blocks import neighbour_pairs
 from .capacity import column_runs, slice_components
 from .pyramidality import best_up

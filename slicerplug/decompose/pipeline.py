@@ -16,7 +16,7 @@ import numpy as np
 from costmodel.options import Choice
 
 from ..errors import DecompositionError
-from ..grid import (BaseGrid, DirectionGrids, base_grid, direction_grid, mesh_inside, pitch_for, polygon_inside,
+from ..geometry.grid import (BaseGrid, DirectionGrids, base_grid, direction_grid, mesh_inside, pitch_for, polygon_inside,
                     rasterize_polygon, voxelize_mesh)
 from ..progress import Reporter, Silent
 from . import blocks as blk
@@ -30,7 +30,7 @@ from .solutions import Solution, cut_solution, planar_cuts, solution, whole_solu
 from .voting import cast_votes, decisive_directions, form_cells, sharpen
 
 if TYPE_CHECKING:  # the shape module imports nothing from here; avoid a hard import at load
-    from ..shape import Shape
+    from ..input.shape import Shape
 
 
 class Method(Choice):

@@ -13,7 +13,7 @@ Not part of the paper's pipeline; its results compete with the covers as alterna
   are what a person would cut along) at 17 heights, refined the same way.
 
 The best few distinct cuts are returned best first; the cost model then ranks them with the covers
-(:mod:`slicerplug.ranking`).
+(:mod:`slicerplug.result.ranking`).
 """
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ import numpy as np
 
 from costmodel.options import Choice
 
-from ..grid import BaseGrid, DirectionGrid, direction_grid
+from ..geometry.grid import BaseGrid, DirectionGrid, direction_grid
 from .pyramidality import occupied_box, strict_deficit_batch
 from .slope import slope_deficit_batch
 
@@ -50,7 +50,7 @@ def best_planar_cuts(grid: BaseGrid, *, criterion: str = "slope", top: int = 2, 
 
     normals : (q, d) plane normals to scan (default: the axes of the input frame)
     reach : printable slope step per layer in cells (:func:`.slope.reach_cells`); needed for ``slope``
-    grids : optional :class:`~slicerplug.grid.DirectionGrids` cache
+    grids : optional :class:`~slicerplug.geometry.grid.DirectionGrids` cache
     min_fraction : halves smaller than this share of the samples are not a cut
     """
     crit = CutCriterion.parse(criterion, what="cut criterion")

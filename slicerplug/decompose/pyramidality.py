@@ -1,6 +1,6 @@
 """Pyramidality (eq. 3–4) and waste (eq. 5) of an arbitrary set of samples along any up-vector.
 
-Measured on the rotated raster of the up-vector (:class:`~slicerplug.grid.DirectionGrid`). A planar cut
+Measured on the rotated raster of the up-vector (:class:`~slicerplug.geometry.grid.DirectionGrid`). A planar cut
 through the axis-aligned sample grid looks jagged by about one cell in a rotated raster, so two raster
 artefacts are not counted as deficit: a column starting one row above the base plane (the base grace)
 and single-cell gaps inside a column (filled, like a one-cell closing along the up axis).
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..grid import BaseGrid, DirectionGrid, direction_grid
+from ..geometry.grid import BaseGrid, DirectionGrid, direction_grid
 
 
 def raster_measures(dg: DirectionGrid, mask: np.ndarray) -> tuple[float, int, int]:
@@ -74,7 +74,7 @@ def strict_deficit_batch(inside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def mask_deficit(grid: BaseGrid, mask: np.ndarray, up: np.ndarray, *, grids=None) -> tuple[float, int, int]:
     """(pym, deficit cells, projected cells) of the samples ``mask`` : (n,) bool along ``up``.
 
-    grids : optional :class:`~slicerplug.grid.DirectionGrids` cache of rotated rasters.
+    grids : optional :class:`~slicerplug.geometry.grid.DirectionGrids` cache of rotated rasters.
     """
     return raster_measures(grids(up) if grids is not None else direction_grid(grid, up), mask)
 

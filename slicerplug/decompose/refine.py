@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..grid import BaseGrid, direction_grid
+from ..geometry.grid import BaseGrid, direction_grid
 from .blocks import Interface
 from .pyramidality import raster_measures
 

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ..grid import DirectionGrid
+from ..geometry.grid import DirectionGrid
 from .pyramidality import mask_cells, occupied_box, projection_batch
 
 __all__ = ["candidate_slope_pym", "reach_cells", "slope_deficit_batch", "slope_measures"]

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..grid import BaseGrid, direction_grid
+from ..geometry.grid import BaseGrid, direction_grid
 from . import blocks as blk
 from .planarcut import best_planar_cuts
 from .pyramidality import raster_measures

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..grid import DirectionGrid
+from ..geometry.grid import DirectionGrid
 from .capacity import DirectionBases
 
 

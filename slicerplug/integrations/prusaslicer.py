@@ -222,7 +222,7 @@ def _predict_saving(model: Path, gcode: Path, final: Path, *, decompose: bool, r
                 saving["report"] = str(html)
     else:
         from slicerplug.decompose.pipeline import Params, decompose as run_decompose
-        from slicerplug.shape import load_shape
+        from slicerplug.input.shape import load_shape
 
         decomp = run_decompose(load_shape(model), Params())
         best = decomp.best

@@ -121,8 +121,8 @@ def _part_meshes(dec: dict, folder: Path, mesh, labels_path: Path, profile) -> t
         frames = [np.asarray(p["to_print_frame"], dtype=np.float64) if np.shape(p.get("to_print_frame")) == (4, 4)
                   else None for p in dec["parts"]]
         return meshes, frames
-    from ..export import export_all
-    from ..summary import load_labels
+    from ..parts.export import export_all
+    from ..result.summary import load_labels
 
     labels, origin, pitch = load_labels(labels_path, alternative=dec["alt_index"])
     ups = np.array([p["up"] for p in dec["parts"]], dtype=np.float64)
@@ -209,8 +209,8 @@ def _collect_impl(summary, spath, profile_specs, model, gcode, gcode_parts, n_de
     from costmodel.profiles import load_profile
 
     from ..render import PALETTE, render_3d
-    from ..shape import load_shape
-    from ..summary import load_labels
+    from ..input.shape import load_shape
+    from ..result.summary import load_labels
 
     folder = spath.parent
     profiles = [load_profile(p) for p in profile_specs]

@@ -20,7 +20,7 @@ from pathlib import Path
 from costmodel.options import Choice
 from costmodel.profiles import PrinterProfile
 
-from .errors import SlicerNotFound
+from ..errors import SlicerNotFound
 
 
 class SlicerKind(Choice):
@@ -88,15 +88,14 @@ def _which(names) -> str | None:
 def cura_resource_dirs() -> tuple[str, str] | None:
     """(definitions, extruders) folders holding ``fdmprinter.def.json`` / ``fdmextruder.def.json``, or None.
 
-    Looks in ``CURA_ENGINE_SEARCH_PATH``, this checkout's ``.cache/cura`` (made by ``.ci/setup``) and the
-    usual system locations.
+    Looks in ``CURA_ENGINE_SEARCH_PATH`` and the usual system locations (Debian's ``cura`` package,
+    which ``.ci/setup`` installs, puts them in ``/usr/share/cura/resources``).
     """
     cands: list[Path] = []
     for entry in os.environ.get("CURA_ENGINE_SEARCH_PATH", "").replace(";", os.pathsep).split(os.pathsep):
         if entry:
             cands += [Path(entry), Path(entry) / "definitions"]
-    repo = Path(__file__).resolve().parent.parent
-    for root in (repo / ".cache/cura/usr/share/cura/resources", Path("/usr/share/cura/resources"),
+    for root in (Path("/usr/share/cura/resources"),
                  Path("/usr/local/share/cura/resources"), Path("/opt/cura/resources")):
         cands.append(root / "definitions")
     for d in cands:

@@ -3,13 +3,13 @@
 The input is the ``labels.npz`` contract (DESIGN.md): a voxel label grid over the input mesh plus one
 up-vector per part. The steps, each in its own module:
 
-1. :mod:`slicerplug.cutting` cuts the *input mesh* (not the voxels) with manifold3d along one
+1. :mod:`slicerplug.parts.cutting` cuts the *input mesh* (not the voxels) with manifold3d along one
    best-fit plane per boundary patch, so every interface is flat and the original surface is kept;
-2. :mod:`slicerplug.placement` snaps each up-vector to the part's base face and turns the part
+2. :mod:`slicerplug.parts.placement` snaps each up-vector to the part's base face and turns the part
    base-down (lowest point on z = 0), then packs all parts onto the profile's bed;
-3. :mod:`slicerplug.connectors` drills matching pin holes where both parts allow a straight,
+3. :mod:`slicerplug.parts.connectors` drills matching pin holes where both parts allow a straight,
    support-free hole, and makes the pins;
-4. :mod:`slicerplug.threemf` writes the plate(s).
+4. :mod:`slicerplug.parts.threemf` writes the plate(s).
 
 Files: ``part_NN.stl`` (binary, print frame, footprint centred on the bed), ``pin_NN.stl``,
 ``plate.3mf`` (and ``plate_02.3mf`` ... when one bed is not enough). Every file is written atomically.
@@ -27,10 +27,10 @@ from costmodel.profiles import PrinterProfile
 
 from .connectors import PinOptions, drill, pin_solid, plan_connectors
 from .cutting import cut_along_labels, to_trimesh
-from .errors import ExportError
-from .fileio import atomic_write_bytes
+from ..errors import ExportError
+from ..fileio import atomic_write_bytes
 from .placement import base_down_transform, pack, refine_up
-from .progress import Silent
+from ..progress import Silent
 from .threemf import PlateObject, plate_3mf_bytes
 
 DEFAULT_CLEARANCE_MM = 0.15
@@ -201,7 +201,7 @@ def _export_impl(mesh, labels, origin, pitch, ups, out_dir, kind, profile, plate
         if out_dir is not None:
             atomic_write_bytes(out_dir / name, pm.export(file_type="stl"))
         own = [{**c.summary(), "between": [keep[c.a], keep[c.b]]} for c in conns if j in (c.a, c.b)]
-        clean = [{k_: v for k_, v in f.items() if k_ not in ("faces", "plane")} for f in interfaces[j]]
+        clean = [{k_: v for k_, v in f.items() if k_ not in ("faces", "plane", "contact", "frame")} for f in interfaces[j]]
         up, source = refined[j]
         parts.append(ExportedPart(i, name, transforms[j].tolist(), float(pm.volume), clean, pm, up.tolist(), source, own))
         if pm.vertices[:, 2].max() > profile.max_height_mm:

@@ -1,13 +1,13 @@
 """Input: load, validate and repair a 2D or 3D shape into a :class:`Shape`.
 
 3D ``.stl .obj .off .ply .3mf`` are read with trimesh (scenes are concatenated with their
-transforms) and made into a watertight, outward-facing volume by :mod:`slicerplug.meshrepair`.
+transforms) and made into a watertight, outward-facing volume by :mod:`slicerplug.input.meshrepair`.
 A mesh with zero extent along one axis (a planar triangle mesh, e.g. a 2D silhouette stored as
 an OBJ) is read as the 2D polygon covered by its triangles.
 
 2D ``.geojson`` (a bare geometry, a Feature or a FeatureCollection of (Multi)Polygons), ``.wkt``,
-``.svg`` (:mod:`slicerplug.svgread`) and binary silhouettes ``.png .gif .pgm``
-(:mod:`slicerplug.silhouette`) become a shapely MultiPolygon in input coordinates, holes kept.
+``.svg`` (:mod:`slicerplug.input.svgread`) and binary silhouettes ``.png .gif .pgm``
+(:mod:`slicerplug.input.silhouette`) become a shapely MultiPolygon in input coordinates, holes kept.
 
 Every problem raises :class:`slicerplug.errors.InputError` (message ``"<file>: <problem>"``);
 every repair or decision is recorded in :attr:`Shape.notes` for the user.
@@ -24,7 +24,7 @@ import shapely
 import trimesh
 
 from slicerplug.errors import InputError
-from slicerplug.meshrepair import mesh_to_volume
+from slicerplug.input.meshrepair import mesh_to_volume
 
 __all__ = ["Shape", "load_shape", "shape_from_polygon", "shape_from_mesh",
            "MESH_SUFFIXES", "POLYGON_SUFFIXES", "IMAGE_SUFFIXES", "SUPPORTED_SUFFIXES"]
@@ -108,11 +108,11 @@ def load_shape(path, *, repair: bool = True) -> Shape:
         return _load_mesh_file(p, name=name, suffix=suffix, repair=repair)
     try:
         if suffix in IMAGE_SUFFIXES:
-            from slicerplug.silhouette import read_silhouette
+            from slicerplug.input.silhouette import read_silhouette
 
             geom, notes = read_silhouette(p)
         elif suffix == ".svg":
-            from slicerplug.svgread import read_svg
+            from slicerplug.input.svgread import read_svg
 
             geom, notes = read_svg(p)
         elif suffix == ".geojson":

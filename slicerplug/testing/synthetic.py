@@ -26,7 +26,7 @@ import shapely
 import shapely.affinity
 import trimesh
 
-from slicerplug.pymeval import best_pyramidality, candidate_ups, coverage_and_overlap, pyramidal_measures, pyramidality
+from slicerplug.testing.pymeval import best_pyramidality, candidate_ups, coverage_and_overlap, pyramidal_measures, pyramidality
 
 __all__ = ["GroundTruth", "FAMILIES_2D", "FAMILIES_3D", "generate", "random_2pd", "mushroom_mesh", "cube_mesh",
            "pyramidality", "pyramidal_measures", "best_pyramidality", "candidate_ups", "coverage_and_overlap",
@@ -195,9 +195,9 @@ def _largest_polygon(geom):
 # ------------------------------------------------------------------------------ 3D canonical shapes
 
 def _manifold():
-    import manifold3d
+    from ..geometry import manifold
 
-    return manifold3d
+    return manifold
 
 
 def _revolve(profile, segments=_SEGMENTS):
@@ -208,7 +208,7 @@ def _revolve(profile, segments=_SEGMENTS):
     if np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y) < 0:  # manifold fills counter-clockwise
         profile = profile[::-1]
     solid = m3.Manifold.revolve(m3.CrossSection([profile]), segments)
-    if solid.is_empty() or solid.status() != m3.Error.NoError:
+    if solid.is_empty() or not m3.is_ok(solid):
         raise RuntimeError("revolving the profile failed")
     return solid
 
@@ -297,9 +297,8 @@ FAMILIES_3D = tuple(_BUILDERS_3D)
 
 
 def _to_trimesh(m):
-    out = m.to_mesh64()
-    return trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts, dtype=np.int64),
-                           process=False)
+    verts, faces = _manifold().arrays(m)
+    return trimesh.Trimesh(verts, faces, process=False)
 
 
 def _generate_3d(family, rng, size_mm, rotate):

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 import trimesh
-from manifold3d import Manifold
 
-from .cutting import checked
+from ..geometry import manifold as mf
+from ..geometry.manifold import Manifold, checked
 from .placement import rotation_to_z
 
 
@@ -78,7 +78,7 @@ def plan_connectors(solids: list[Manifold], interfaces: list[list[dict]], meshes
             if why:
                 skipped.append({"between": [a, b], "reason": why})
                 continue
-            spots, diameter = _pin_spots(meshes[a], face["faces"], n, options)
+            spots, diameter = _pin_spots(face["contact"], face["frame"], options)
             if not spots:
                 skipped.append({"between": [a, b], "reason": "interface too small for a pin"})
                 continue
@@ -118,22 +118,18 @@ def _orientation_ok(a, b, n, point, meshes, transforms, options):
     return "", tuple(tips)
 
 
-def _pin_spots(mesh: trimesh.Trimesh, faces: np.ndarray, n: np.ndarray, options: PinOptions):
-    """Pin centres (input frame) on an interface and the pin diameter; ([], 0) if none fits."""
-    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(n, e1)
-    tri = mesh.vertices[mesh.faces[faces]]
-    origin = tri.reshape(-1, 3).mean(axis=0)
-    uv = np.stack([(tri - origin) @ e1, (tri - origin) @ e2], axis=-1)  # (m, 3, 2)
-    rings = np.concatenate([uv, uv[:, :1]], axis=1)
-    polys = shapely.polygons(rings)
-    area = shapely.area(polys)
-    region = shapely.union_all(polys[area > 0]).buffer(0)
+def _pin_spots(contact, frame: np.ndarray, options: PinOptions):
+    """Pin centres (input frame) on an interface's contact region and the pin diameter; ([], 0) if none fits.
+
+    contact : shapely geometry in the plane coordinates of ``frame`` (rows e1, e2, origin; see
+        :func:`slicerplug.parts.cutting.plane_frame`)
+    """
+    e1, e2, origin = frame
+    region = contact.buffer(0)
     if region.is_empty:
         return [], 0.0
-    if region.geom_type == "MultiPolygon":
-        region = max(region.geoms, key=lambda g: g.area)
+    if region.geom_type != "Polygon":
+        region = max(getattr(region, "geoms", [region]), key=lambda g: g.area)
     circle = shapely.maximum_inscribed_circle(region, 0.05)
     centre = np.asarray(circle.coords[0])
     rho = float(circle.length)
@@ -195,11 +191,7 @@ def hole_solid(conn: Connector, part: int, *, options: PinOptions) -> Manifold:
 def drill(solid: Manifold, conns: list[Connector], part: int, *, options: PinOptions) -> Manifold:
     """``solid`` minus the holes of every connector touching ``part``."""
     cutters = [hole_solid(c, part, options=options) for c in conns if part in (c.a, c.b)]
-    if not cutters:
-        return solid
-    from manifold3d import OpType
-
-    return checked(Manifold.batch_boolean([solid, *cutters], OpType.Subtract), f"drilling pin holes in part {part + 1}")
+    return mf.difference(solid, cutters, step=f"drilling pin holes in part {part + 1}")
 
 
 def pin_solid(conn: Connector, *, options: PinOptions) -> Manifold:

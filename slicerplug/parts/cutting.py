@@ -15,14 +15,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 import trimesh
-from manifold3d import Error, Manifold, Mesh64
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from .containment import points_inside
-from .errors import ExportError
+from ..geometry.containment import points_inside
+from ..errors import ExportError
+from ..geometry import manifold as mf
+from ..geometry.manifold import Manifold, checked
 from .snapping import FaceSnapper
 from .patches import Patch, Voxels, _auxiliary_plane, _fragment_plane, interface_patches, labelled_voxels
 
@@ -44,29 +46,13 @@ class CutResult:
     interfaces: list  # per part, measure_interfaces() of ``meshes``
 
 
-def checked(result, step: str):
-    """``result`` if manifold3d reports no error, else :class:`ExportError` naming ``step``."""
-    items = result if isinstance(result, tuple) else (result,)
-    for item in items:
-        status = item.status()
-        if status != Error.NoError:
-            raise ExportError(f"manifold3d failed in {step}: {status.name}")
-    return result
-
-
 def to_manifold(mesh: trimesh.Trimesh, *, what: str = "input mesh") -> Manifold:
     """A manifold3d solid from a closed trimesh (raises :class:`ExportError` if not a volume)."""
-    verts = np.array(mesh.vertices, dtype=np.float64, order="C")  # writable copies for nanobind
-    faces = np.array(mesh.faces, dtype=np.uint64, order="C")
-    if len(faces) == 0:
-        raise ExportError(f"{what} has no triangles")
-    if not np.isfinite(verts).all():
-        raise ExportError(f"{what} has non-finite coordinates")
-    m64 = Mesh64(verts, faces)
-    m64.merge()
-    man = Manifold(m64)
-    if man.status() != Error.NoError:
-        raise ExportError(f"{what} is not a closed manifold volume (manifold3d: {man.status().name}); repair it first")
+    man, why = mf.solid(mesh.vertices, mesh.faces, merge=True)
+    if man is None:
+        if why in ("no triangles", "non-finite coordinates"):
+            raise ExportError(f"{what} has {why}")
+        raise ExportError(f"{what} is not a closed manifold volume (manifold3d: {mf.reason(why)}); repair it first")
     if man.volume() < 0:
         raise ExportError(f"{what} has inverted faces")
     return man
@@ -77,9 +63,7 @@ def to_trimesh(man: Manifold, *, drop_below_mm3: float = 0.0) -> trimesh.Trimesh
 
     drop_below_mm3 : components whose |volume| is below this are removed
     """
-    m64 = man.to_mesh64()
-    verts = np.asarray(m64.vert_properties, dtype=np.float64)[:, :3]
-    faces = np.asarray(m64.tri_verts, dtype=np.int64)
+    verts, faces = mf.arrays(man)
     if len(faces) == 0:
         return trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), process=False)
     ncomp, comp = _face_components(faces, len(verts))
@@ -102,9 +86,7 @@ def components(man: Manifold, *, drop_below_mm3: float = 0.0) -> list[Manifold]:
     dropped by :func:`to_trimesh`); otherwise ``Manifold.decompose`` splits it. (Rebuilding a solid
     from a sub-mesh is not safe: manifold3d's constructor can change such a mesh.)
     """
-    m64 = man.to_mesh64()
-    verts = np.asarray(m64.vert_properties, dtype=np.float64)[:, :3]
-    faces = np.asarray(m64.tri_verts, dtype=np.int64)
+    verts, faces = mf.arrays(man)
     if len(faces) == 0:
         return []
     ncomp, comp = _face_components(faces, len(verts))
@@ -167,7 +149,7 @@ def cut_along_labels(mesh: trimesh.Trimesh, labels: np.ndarray, origin: np.ndarr
     comps = components(checked(solid, "input"))
     if len(comps) > 1:
         # overlapping shells (common in downloaded models) would give overlapping parts: merge them
-        solid = checked(Manifold.batch_boolean(comps, _add()), "union of the input's shells")
+        solid = mf.union(comps, step="union of the input's shells")
         comps = components(solid)
     queue = [(comp, None, frozenset()) for comp in comps]
     used_any: set[int] = set()
@@ -244,7 +226,7 @@ def cut_along_labels(mesh: trimesh.Trimesh, labels: np.ndarray, origin: np.ndarr
         if not mine:
             manifolds.append(Manifold())
             continue
-        manifolds.append(checked(Manifold.batch_boolean(mine, _add()), f"union of part {label + 1}") if len(mine) > 1 else mine[0])
+        manifolds.append(mf.union(mine, step=f"union of part {label + 1}") if len(mine) > 1 else mine[0])
     planes = np.array([[*n, d] for n, d in planes_used]).reshape(-1, 4)
     if len(planes):
         planes = np.unique(np.round(planes, 12), axis=0)
@@ -332,7 +314,7 @@ def _redivide(manifolds, x, y, plane, vox, sliver):
     Each solid piece of their union goes to the label with more voxels in it; if that gives one
     label everything, the two sides of the plane go to the label that dominates each side.
     """
-    both = checked(Manifold.batch_boolean([manifolds[x], manifolds[y]], _add()), f"union of parts {x + 1} and {y + 1}")
+    both = mf.union([manifolds[x], manifolds[y]], step=f"union of parts {x + 1} and {y + 1}")
     pos, neg = checked(both.split_by_plane(tuple(plane[:3]), float(plane[3])), f"re-cut of parts {x + 1}/{y + 1}")
     cand = np.flatnonzero((vox.label == x) | (vox.label == y))
     pieces = []  # (solid, side, voxels of x, voxels of y)
@@ -353,8 +335,8 @@ def _redivide(manifolds, x, y, plane, vox, sliver):
     side_y = [p[0] for p, t in zip(pieces, to_x) if not t]
     if not side_x or not side_y:
         return None
-    ux = checked(Manifold.batch_boolean(side_x, _add()), f"union of part {x + 1}") if len(side_x) > 1 else side_x[0]
-    uy = checked(Manifold.batch_boolean(side_y, _add()), f"union of part {y + 1}") if len(side_y) > 1 else side_y[0]
+    ux = mf.union(side_x, step=f"union of part {x + 1}") if len(side_x) > 1 else side_x[0]
+    uy = mf.union(side_y, step=f"union of part {y + 1}") if len(side_y) > 1 else side_y[0]
     return ux, uy
 
 
@@ -362,19 +344,11 @@ def _empty() -> trimesh.Trimesh:
     return trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), process=False)
 
 
-def _add():
-    from manifold3d import OpType
-
-    return OpType.Add
-
-
 def _voxels_in(frag: Manifold, vox: Voxels, candidates: np.ndarray) -> np.ndarray:
     """Indices (subset of ``candidates``) of labelled voxels whose centre lies inside ``frag``."""
     if len(candidates) == 0:
         return candidates
-    m64 = frag.to_mesh64()
-    verts = np.asarray(m64.vert_properties, dtype=np.float64)[:, :3]
-    faces = np.asarray(m64.tri_verts, dtype=np.int64)
+    verts, faces = mf.arrays(frag)
     pts = vox.centres[candidates]
     lo, hi = verts.min(axis=0), verts.max(axis=0)
     box = np.all((pts >= lo) & (pts <= hi), axis=1)
@@ -385,7 +359,7 @@ def _voxels_in(frag: Manifold, vox: Voxels, candidates: np.ndarray) -> np.ndarra
 
 
 def _nearest_label(frag: Manifold, vox: Voxels, tree: cKDTree) -> int:
-    verts = np.asarray(frag.to_mesh64().vert_properties)[:, :3]
+    verts, _ = mf.arrays(frag)
     if len(verts) > 200:
         verts = verts[:: len(verts) // 200]
     _, nn = tree.query(verts)
@@ -393,75 +367,102 @@ def _nearest_label(frag: Manifold, vox: Voxels, tree: cKDTree) -> int:
 
 
 def measure_interfaces(parts: list[trimesh.Trimesh], planes: np.ndarray, *, tol_mm: float) -> list[list[dict]]:
-    """The flat faces each part shares with each other part, measured.
+    """The flat faces each part shares with each other part, measured as the contact region.
 
-    A face of part x lying on a cut plane touches part y when its centroid falls inside one of y's
-    faces on the same plane facing the other way (a 2D point-in-triangle test per plane).
+    On each cut plane, the faces of part x lying on it and facing one way are projected into the
+    plane and unioned (shapely); so are part y's faces facing the other way. Their intersection is the
+    contact: x and y touch where it has area. This does not depend on how either side's cut face is
+    triangulated (manifold3d 4 merges coplanar triangles, so the vertices of one side's outline need not
+    appear on the other side).
 
     parts : k closed meshes in one frame
     planes : (p, 4) float, rows ``(nx, ny, nz, offset)`` of the cut planes used
     tol_mm : how far a face's vertices may be from a plane to lie on it
-    returns : per part, a list of ``{other, normal, point, area_mm2, max_dev_mm, faces, plane}``
-        (normal points out of the part; ``max_dev_mm`` is the largest distance of an interface vertex
-        from the interface's best-fit plane; ``faces`` index the part's faces; ``plane`` is the
-        dominant cut plane)
+    returns : per part, a list of ``{other, normal, point, area_mm2, max_dev_mm, faces, plane, contact}``
+        (normal points out of the part; ``point`` is the contact's centroid; ``area_mm2`` the contact
+        area; ``max_dev_mm`` is the largest distance of a vertex of the part's touching faces from their
+        best-fit plane; ``faces`` index the part's faces that touch; ``plane`` is the dominant cut plane;
+        ``contact`` is that plane's contact region as a shapely geometry in the coordinates of
+        :func:`plane_frame` of the plane)
     """
     planes = np.asarray(planes, dtype=np.float64).reshape(-1, 4)
     out: list[list[dict]] = [[] for _ in parts]
     if len(planes) == 0:
         return out
-    on_plane = []  # per part: (face indices, plane index, sign of normal . plane normal)
+    frames = [plane_frame(pl) for pl in planes]
+    # regions[x][(p, sign)] = (face indices, their 2D triangles as polygons, their union)
+    regions: list[dict] = []
     for part in parts:
-        if len(part.faces) == 0:
-            on_plane.append((np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)))
-            continue
-        tri = part.vertices[part.faces]
-        fn = part.face_normals
-        dist = np.abs(np.einsum("fvc,pc->fpv", tri, planes[:, :3]) - planes[None, :, 3:4])
-        align = fn @ planes[:, :3].T
-        on = (dist.max(axis=2) < tol_mm) & (np.abs(align) > 1 - 1e-6)
-        cut = np.flatnonzero(on.any(axis=1))
-        pl = np.argmax(on[cut], axis=1)
-        on_plane.append((cut, pl, np.sign(align[cut, pl])))
-    for x, part in enumerate(parts):
-        cut, pl, sg = on_plane[x]
-        if len(cut) == 0:
-            continue
-        other = -np.ones(len(cut), dtype=np.int64)
-        cen = part.triangles_center[cut]
-        for p in np.unique(pl):
-            basis = _plane_basis(planes[p, :3])
-            mine = np.flatnonzero(pl == p)
-            for y, nb in enumerate(parts):
-                if y == x:
-                    continue
-                ycut, ypl, ysg = on_plane[y]
+        mine: dict = {}
+        if len(part.faces):
+            tri = part.vertices[part.faces]
+            dist = np.abs(np.einsum("fvc,pc->fpv", tri, planes[:, :3]) - planes[None, :, 3:4])
+            align = part.face_normals @ planes[:, :3].T
+            on = (dist.max(axis=2) < tol_mm) & (np.abs(align) > 1 - 1e-6)
+            cut = np.flatnonzero(on.any(axis=1))
+            pl = np.argmax(on[cut], axis=1)
+            sg = np.sign(align[cut, pl])
+            for p in np.unique(pl):
                 for sign in (1.0, -1.0):
-                    sel_x = mine[(sg[mine] == sign) & (other[mine] < 0)]
-                    sel_y = ycut[(ypl == p) & (ysg == -sign)]
-                    if len(sel_x) == 0 or len(sel_y) == 0:
-                        continue
-                    hit = _in_triangles_2d(cen[sel_x] @ basis.T, nb.vertices[nb.faces[sel_y]] @ basis.T)
-                    other[sel_x[hit]] = y
-        fn = part.face_normals
-        for y in np.unique(other[other >= 0]):
-            sel = cut[other == y]
-            plane_area = np.bincount(pl[other == y], weights=part.area_faces[sel], minlength=len(planes))
-            a = part.area_faces[sel]
-            point = (part.triangles_center[sel] * a[:, None]).sum(axis=0) / a.sum()
-            verts = part.vertices[np.unique(part.faces[sel])]
-            normal = (fn[sel] * a[:, None]).sum(axis=0)
-            normal /= np.linalg.norm(normal)
-            if len(verts) >= 3:
-                _, _, vt = np.linalg.svd(verts - verts.mean(axis=0), full_matrices=False)
-                pn = vt[-1] if vt[-1] @ normal >= 0 else -vt[-1]
-                dev = float(np.abs((verts - verts.mean(axis=0)) @ pn).max())
-            else:
-                dev = 0.0
-            out[x].append({"other": int(y), "normal": normal.tolist(), "point": point.tolist(),
-                           "area_mm2": float(a.sum()), "max_dev_mm": dev, "faces": sel,
-                           "plane": int(np.argmax(plane_area))})
+                    sel = cut[(pl == p) & (sg == sign)]
+                    if len(sel):
+                        polys = _triangles_2d(tri[sel], frames[p])
+                        mine[(int(p), sign)] = (sel, polys, shapely.union_all(polys))
+        regions.append(mine)
+    scale = max(float(np.ptp(np.concatenate([q.vertices for q in parts if len(q.vertices)]), axis=0).max()), 1e-9)
+    min_area = max(tol_mm * scale, 1e-12 * scale * scale)
+    for x in range(len(parts)):
+        touching: dict[int, list] = {}
+        for (p, sign), (sel, polys, union) in regions[x].items():
+            for y in range(len(parts)):
+                other = regions[y].get((p, -sign)) if y != x else None
+                if other is None:
+                    continue
+                contact = shapely.intersection(union, other[2])
+                if contact.area <= min_area:
+                    continue
+                share = shapely.area(shapely.intersection(polys, contact))
+                touching.setdefault(y, []).append((p, sign, contact, sel[share > min_area * 1e-3]))
+        for y, pieces in sorted(touching.items()):
+            out[x].append(_interface_record(parts[x], y, pieces, frames))
     return out
+
+
+def plane_frame(plane: np.ndarray) -> np.ndarray:
+    """(3, 3) rows ``(e1, e2, origin)`` spanning a plane ``(nx, ny, nz, offset)``: 3D = origin + u e1 + v e2."""
+    n = np.asarray(plane[:3], dtype=np.float64)
+    basis = _plane_basis(n)
+    return np.vstack([basis, n * float(plane[3])])
+
+
+def _triangles_2d(tri: np.ndarray, frame: np.ndarray) -> np.ndarray:
+    """Shapely polygons of triangles (m, 3, 3) projected into a :func:`plane_frame`."""
+    uv = (tri - frame[2]) @ frame[:2].T
+    return shapely.polygons(np.concatenate([uv, uv[:, :1]], axis=1))
+
+
+def _interface_record(part: trimesh.Trimesh, other: int, pieces: list, frames: list) -> dict:
+    """One interface dict (see :func:`measure_interfaces`) from its per-plane contacts."""
+    areas = np.array([c.area for _, _, c, _ in pieces])
+    cents = []
+    for p, _, contact, _ in pieces:
+        c = np.asarray(contact.centroid.coords[0])
+        cents.append(frames[p][2] + c[0] * frames[p][0] + c[1] * frames[p][1])
+    point = (np.array(cents) * areas[:, None]).sum(axis=0) / areas.sum()
+    faces = np.unique(np.concatenate([f for *_, f in pieces])).astype(np.int64)
+    a = part.area_faces[faces]
+    normal = (part.face_normals[faces] * a[:, None]).sum(axis=0)
+    normal /= np.linalg.norm(normal)
+    verts = part.vertices[np.unique(part.faces[faces])]
+    dev = 0.0
+    if len(verts) >= 3:
+        _, _, vt = np.linalg.svd(verts - verts.mean(axis=0), full_matrices=False)
+        pn = vt[-1] if vt[-1] @ normal >= 0 else -vt[-1]
+        dev = float(np.abs((verts - verts.mean(axis=0)) @ pn).max())
+    main = int(np.argmax(areas))
+    return {"other": int(other), "normal": normal.tolist(), "point": point.tolist(), "area_mm2": float(areas.sum()),
+            "max_dev_mm": dev, "faces": faces, "plane": int(pieces[main][0]), "contact": pieces[main][2],
+            "frame": frames[pieces[main][0]]}
 
 
 def _plane_basis(n: np.ndarray) -> np.ndarray:
@@ -469,22 +470,3 @@ def _plane_basis(n: np.ndarray) -> np.ndarray:
     e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
     e1 /= np.linalg.norm(e1)
     return np.stack([e1, np.cross(n, e1)])
-
-
-def _in_triangles_2d(pts: np.ndarray, tris: np.ndarray, *, chunk: int = 2_000_000) -> np.ndarray:
-    """Which 2D points (n, 2) lie in any of the triangles (m, 3, 2) (edges included)."""
-    hit = np.zeros(len(pts), dtype=bool)
-    a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
-    lo, hi = tris.min(axis=1), tris.max(axis=1)
-    scale = float(np.ptp(tris.reshape(-1, 2), axis=0).max()) or 1.0
-    eps = 1e-9 * scale * scale
-    step = max(1, chunk // max(len(tris), 1))
-    for s in range(0, len(pts), step):
-        p = pts[s:s + step, None, :]
-        box = np.all((p >= lo - 1e-9 * scale) & (p <= hi + 1e-9 * scale), axis=2)
-        w0 = (b[:, 0] - a[:, 0]) * (p[..., 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (p[..., 0] - a[:, 0])
-        w1 = (c[:, 0] - b[:, 0]) * (p[..., 1] - b[:, 1]) - (c[:, 1] - b[:, 1]) * (p[..., 0] - b[:, 0])
-        w2 = (a[:, 0] - c[:, 0]) * (p[..., 1] - c[:, 1]) - (a[:, 1] - c[:, 1]) * (p[..., 0] - c[:, 0])
-        inside = ((w0 >= -eps) & (w1 >= -eps) & (w2 >= -eps)) | ((w0 <= eps) & (w1 <= eps) & (w2 <= eps))
-        hit[s:s + step] = (box & inside).any(axis=1)
-    return hit

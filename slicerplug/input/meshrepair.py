@@ -1,6 +1,6 @@
 """Turn a triangle soup into a closed volume: validate, and repair where trimesh / manifold3d can.
 
-The public entry point is :func:`mesh_to_volume`; :mod:`slicerplug.shape` calls it for every 3D
+The public entry point is :func:`mesh_to_volume`; :mod:`slicerplug.input.shape` calls it for every 3D
 input. Every problem is raised as :class:`slicerplug.errors.InputError` naming the file.
 
 Repairs, in order, each only when needed and each recorded in the returned notes:
@@ -19,7 +19,8 @@ import numpy as np
 import trimesh
 import trimesh.grouping
 
-from slicerplug.errors import InputError
+from ..errors import InputError
+from ..geometry import manifold as mf
 
 __all__ = ["mesh_to_volume", "HOLE_PERIMETER_FRACTION"]
 
@@ -234,23 +235,18 @@ def _boundary_loops(boundary):
 
 
 def _to_manifold(mesh):
-    import manifold3d
-
-    m = manifold3d.Manifold(manifold3d.Mesh64(vert_properties=np.asarray(mesh.vertices, dtype=np.float64),
-                                              tri_verts=np.asarray(mesh.faces, dtype=np.uint64)))
-    return m if m.status() == manifold3d.Error.NoError and not m.is_empty() else None
+    """The mesh as a manifold3d solid, or None if manifold3d rejects it (any major version)."""
+    return mf.solid(mesh.vertices, mesh.faces)[0]
 
 
 def _from_manifold(m):
-    out = m.to_mesh64()
-    return trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts, dtype=np.int64), process=False)
+    verts, faces = mf.arrays(m)
+    return trimesh.Trimesh(verts, faces, process=False)
 
 
 def _manifold_union(mesh, *, split: bool = False):
     """The mesh as one manifold3d volume: directly, else (or if ``split``) per connected piece
     joined by a boolean union (which also resolves overlaps between pieces)."""
-    import manifold3d
-
     m = None if split else _to_manifold(mesh)
     if m is None:
         pieces = mesh.split(only_watertight=False)
@@ -264,8 +260,11 @@ def _manifold_union(mesh, *, split: bool = False):
             manifolds.append(pm)
         if not manifolds:
             return None
-        m = manifold3d.Manifold.batch_boolean(manifolds, manifold3d.OpType.Add)
-        if m.status() != manifold3d.Error.NoError or m.is_empty():
+        try:
+            m = mf.union(manifolds, step="joining the pieces")
+        except mf.ManifoldFailure:
+            return None
+        if m.is_empty():
             return None
     out = _from_manifold(m)
     if out.volume < 0:

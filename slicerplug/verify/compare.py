@@ -7,7 +7,7 @@
 - every part file exactly as written (already in print orientation, base on z = 0),
 
 with the same profile and supports on, in parallel (``jobs``), using PrusaSlicer or CuraEngine
-(:mod:`slicerplug.slicers`). Every G-code goes through :func:`costmodel.gcode.evaluate_gcode`:
+(:mod:`slicerplug.verify.slicers`). Every G-code goes through :func:`costmodel.gcode.evaluate_gcode`:
 support (``support`` + ``support_interface`` features), total filament, mass, time and money.
 
 measured saving = 1 - support(parts) / support(whole), on support plastic volume. It is ``None`` (n/a)
@@ -34,9 +34,9 @@ import numpy as np
 
 from costmodel.profiles import PrinterProfile, load_profile
 
-from .errors import InputError
-from .fileio import atomic_write_json
-from .progress import Reporter, Silent
+from ..errors import InputError
+from ..fileio import atomic_write_json
+from ..progress import Reporter, Silent
 from .slicers import SlicerTool, find_slicer, slice_stl, write_settings
 
 SCHEMA = "slicerplug.verify/1"
@@ -168,7 +168,7 @@ def _verify_impl(summary_path: Path, doc: dict, tool: SlicerTool, prof: PrinterP
 
     from costmodel.cost import estimate, place
 
-    from .shape import load_shape
+    from ..input.shape import load_shape
 
     t0 = time.perf_counter()
     model = _model_path(summary_path, doc)

@@ -3,7 +3,7 @@
 2D parts carry ``polygon_wkt`` in the input frame: the input polygon split along one straight line
 per interface between parts (§4.2), each piece given to the part whose samples it holds.
 3D runs write ``labels.npz`` (``labels`` int16 (nx, ny, nz), -1 outside, ``origin``, ``pitch``) and,
-for alternative K, ``labels_alt_K``; mesh part files are added by :mod:`slicerplug.export`.
+for alternative K, ``labels_alt_K``; mesh part files are added by :mod:`slicerplug.parts.export`.
 """
 from __future__ import annotations
 
@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .decompose.blocks import interfaces
-from .decompose.pipeline import Decomposition, Solution
-from .snapping import FaceSnapper
+from ..decompose.blocks import interfaces
+from ..decompose.pipeline import Decomposition, Solution
+from ..parts.snapping import FaceSnapper
 
 SCHEMA = "slicerplug.decomposition/1"
 

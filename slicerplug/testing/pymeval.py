@@ -60,7 +60,7 @@ def pyramidal_measures(geometry, up, *, pitch: float | None = None) -> Pyramidal
 
     Parameters
     ----------
-    geometry : shapely.Polygon | shapely.MultiPolygon | trimesh.Trimesh | slicerplug.shape.Shape
+    geometry : shapely.Polygon | shapely.MultiPolygon | trimesh.Trimesh | slicerplug.input.shape.Shape
     up : (d,) float
         Up-vector (normalised here).
     pitch : float, optional

@@ -1,6 +1,6 @@
 """Rank decomposition alternatives by what they really cost (issue 5, item 4).
 
-Each alternative's parts, cut exactly and laid base-down by :mod:`slicerplug.export`, are costed by
+Each alternative's parts, cut exactly and laid base-down by :mod:`slicerplug.parts.export`, are costed by
 :func:`costmodel.compare` against the whole model in its best orientation: support plastic, total
 filament, time and money per part and in total, and the real saving
 ``1 - support(parts) / support(whole)``. ``rank`` picks the order:
@@ -157,7 +157,7 @@ def rank_summary(doc: dict, whole_mesh, out_dir: str | Path, *, profile=None, ra
     """
     from costmodel.profiles import PrinterProfile, load_profile
 
-    from .export import export_all
+    from ..parts.export import export_all
 
     order = RankBy.parse(rank, what="rank")
     out_dir = Path(out_dir)
@@ -225,7 +225,7 @@ def rank_summary(doc: dict, whole_mesh, out_dir: str | Path, *, profile=None, ra
             del arrays[k]
         for k, i in enumerate(rest):
             arrays[f"labels_alt_{k}"] = grids[i]
-        from .fileio import atomic_write_bytes
+        from ..fileio import atomic_write_bytes
 
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)
