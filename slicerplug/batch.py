@@ -370,7 +370,10 @@ def _execute_local(todo, out: Path, options, *, workers: int, retries: int):
 
 
 def _execute_dask(todo, out: Path, options, *, scheduler, client, retries):
-    from distributed import Client, as_completed
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise SlicerplugError("a Dask scheduler needs Dask: pip install 'slicerplug[dask]'") from None
 
     own = client is None
     if own:
