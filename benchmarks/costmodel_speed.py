@@ -55,8 +55,8 @@ def main(argv=None) -> int:
     import trimesh
 
     from costmodel import estimate, load_profile
-    from costmodel.cost import place
-    from costmodel.slicer_settings import to_prusaslicer_ini
+    from costmodel.mesh.cost import place
+    from costmodel.profiles.slicer_settings import to_prusaslicer_ini
 
     prof = load_profile("prusaslicer-2.5-defaults", overrides=["layer_height_mm=0.2", "first_layer_height_mm=0.2"])
     have_ps = shutil.which("prusa-slicer") is not None

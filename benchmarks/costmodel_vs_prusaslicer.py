@@ -105,7 +105,7 @@ def load_mesh(path):
 def run_prusaslicer(mesh, up, ini_path: str, workdir: str) -> dict:
     import trimesh
 
-    from costmodel.cost import place
+    from costmodel.mesh.cost import place
 
     stl = os.path.join(workdir, "m.stl")
     gcode = os.path.join(workdir, "m.gcode")
@@ -125,7 +125,7 @@ def run_prusaslicer(mesh, up, ini_path: str, workdir: str) -> dict:
 def one_case(args) -> dict:
     path, oname, profile_name, cache_dir = args
     from costmodel import estimate, load_profile
-    from costmodel.slicer_settings import to_prusaslicer_ini
+    from costmodel.profiles.slicer_settings import to_prusaslicer_ini
 
     prof = load_profile(profile_name)
     mesh, scale = load_mesh(path)

@@ -87,7 +87,7 @@ def _measure(gcode: str, profile, *, planner: bool) -> dict:
 
 
 def _placed(mesh: trimesh.Trimesh, up) -> trimesh.Trimesh:
-    from costmodel.cost import place
+    from costmodel.mesh.cost import place
 
     return trimesh.Trimesh(place(np.asarray(mesh.vertices, dtype=float), up), np.asarray(mesh.faces), process=False)
 

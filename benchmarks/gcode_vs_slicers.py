@@ -164,7 +164,7 @@ def independent_sums(path: Path) -> dict[str, float]:
     """Filament per ``;TYPE:`` section by the plain reference loop (no code shared with the reader)."""
     import gzip
 
-    from costmodel.gcode_reference import reference_type_sums
+    from costmodel.gcode.reference import reference_type_sums
 
     opener = gzip.open if str(path).endswith(".gz") else open
     with opener(path, "rt") as fh:

@@ -22,7 +22,7 @@ import trimesh
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import costmodel  # noqa: E402
-from costmodel.cost import place  # noqa: E402
+from costmodel.mesh.cost import place  # noqa: E402
 from slicerplug.api import decompose_file  # noqa: E402
 from slicerplug.cutting import to_manifold, to_trimesh  # noqa: E402
 from slicerplug.shape import shape_from_mesh  # noqa: E402

@@ -8,25 +8,27 @@ Public entry points (imported lazily so ``import costmodel`` stays cheap):
 - :func:`costmodel.estimate` — print cost of a mesh in an orientation (layer slicer + support).
 - :func:`costmodel.compare` — whole model vs parts, the real saving.
 - :func:`costmodel.evaluate_gcode` — per-feature filament, mass, cost and planner time of a G-code file.
+- :func:`costmodel.format_duration` — the one way a duration is written (``1h 02m 03s``).
+
+Packages: :mod:`costmodel.profiles` (the profile record and its loaders), :mod:`costmodel.mesh` (layer
+slicer, support, material, mesh cost), :mod:`costmodel.gcode` (G-code reader, planner, tally); beside them
+:mod:`costmodel.errors`, :mod:`costmodel.options` and :mod:`costmodel.units`.
 """
 from __future__ import annotations
 
-import importlib
+from costmodel._lazy import lazy_getattr
 
 _LAZY = {
-    "PrinterProfile": "costmodel.profiles",
-    "load_profile": "costmodel.profiles",
-    "available_profiles": "costmodel.profiles",
-    "estimate": "costmodel.cost",
-    "compare": "costmodel.cost",
-    "PrintCost": "costmodel.cost",
-    "evaluate_gcode": "costmodel.gcode",
+    "PrinterProfile": "costmodel.profiles.schema",
+    "load_profile": "costmodel.profiles.loader",
+    "available_profiles": "costmodel.profiles.loader",
+    "estimate": "costmodel.mesh.cost",
+    "compare": "costmodel.mesh.cost",
+    "PrintCost": "costmodel.mesh.cost",
+    "evaluate_gcode": "costmodel.gcode.evaluate",
+    "GcodeCost": "costmodel.gcode.evaluate",
+    "format_duration": "costmodel.units",
 }
 
 __all__ = sorted(_LAZY)
-
-
-def __getattr__(name: str):
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'costmodel' has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _LAZY)

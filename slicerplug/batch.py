@@ -199,7 +199,7 @@ def _cost_columns(mesh, doc: dict, folder: Path, profile) -> dict:
     """Whole (best orientation) vs exported parts (print frame) by the cost model; writes cost.json."""
     import trimesh
 
-    from costmodel.cost import compare
+    from costmodel.mesh.cost import compare
 
     # a part the planar cuts left without volume has "file": None ("missing"): nothing to print
     parts = [trimesh.load(str(folder / p["file"]), force="mesh", process=False) for p in doc["parts"] if p.get("file")]

@@ -91,7 +91,7 @@ def _cost_impl(alternatives, whole_mesh, profile) -> list[RankedAlternative]:
             # one part is the model printed whole: in its best orientation, which saves nothing
             import trimesh
 
-            from costmodel.cost import place
+            from costmodel.mesh.cost import place
 
             parts = [trimesh.Trimesh(place(np.asarray(whole_mesh.vertices), whole_up), whole_mesh.faces, process=False)]
         comp = costmodel.compare(whole_mesh, parts, profile, whole_up=whole_up)

@@ -162,7 +162,7 @@ def slicer_command(tool: SlicerTool, stl: str, gcode: str, settings_file: str | 
 def cura_settings(tool: SlicerTool, profile: PrinterProfile) -> dict[str, str]:
     """Every ``-s`` setting CuraEngine gets for ``profile`` (supports on): our leaf settings plus each
     formula of Cura's definitions evaluated on them (:func:`costmodel.slicer_settings.resolve_cura_settings`)."""
-    from costmodel.slicer_settings import resolve_cura_settings, to_curaengine_settings
+    from costmodel.profiles.slicer_settings import resolve_cura_settings, to_curaengine_settings
 
     leaf = to_curaengine_settings(profile)
     leaf["support_enable"] = "true"
@@ -176,7 +176,7 @@ def write_settings(tool: SlicerTool, profile: PrinterProfile, folder: str | os.P
     """Write the PrusaSlicer .ini for ``profile`` into ``folder`` (CuraEngine needs no file)."""
     if tool.kind is not SlicerKind.PRUSASLICER:
         return None
-    from costmodel.slicer_settings import to_prusaslicer_ini
+    from costmodel.profiles.slicer_settings import to_prusaslicer_ini
 
     path = Path(folder) / "slicerplug-profile.ini"
     path.write_text(to_prusaslicer_ini(dataclasses.replace(profile, support_enabled=True)), encoding="utf-8")

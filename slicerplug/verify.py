@@ -166,7 +166,7 @@ def _verify_impl(summary_path: Path, doc: dict, tool: SlicerTool, prof: PrinterP
                  progress: Reporter) -> dict:
     import trimesh
 
-    from costmodel.cost import estimate, place
+    from costmodel.mesh.cost import estimate, place
 
     from .shape import load_shape
 

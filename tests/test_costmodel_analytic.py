@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import trimesh
 
-import costmodel.support as support_mod
+import costmodel.mesh.support as support_mod
 from costmodel import estimate, load_profile
-from costmodel.cost import candidate_orientations, compare, rotation_to_z
-from costmodel.slicer import contour_stats, layer_heights, rasterize_layers, slice_polygons
-from costmodel.support import flow_spacing_mm
+from costmodel.mesh.cost import candidate_orientations, compare, rotation_to_z
+from costmodel.mesh.slicer import contour_stats, layer_heights, rasterize_layers, slice_polygons
+from costmodel.mesh.support import flow_spacing_mm
 
 PLAIN = dict(support_style="snug", support_with_sheath=False, support_interface_layers=0,
              support_bottom_interface_layers=0, support_top_contact_mm=0.2, support_xy_gap_mm=0.6,

@@ -15,8 +15,8 @@ import pytest
 import trimesh
 
 from costmodel import estimate, load_profile
-from costmodel.cost import place
-from costmodel.slicer_settings import to_prusaslicer_ini
+from costmodel.mesh.cost import place
+from costmodel.profiles.slicer_settings import to_prusaslicer_ini
 
 pytestmark = [pytest.mark.slicer,
               pytest.mark.skipif(shutil.which("prusa-slicer") is None, reason="prusa-slicer not on PATH")]

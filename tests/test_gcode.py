@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from costmodel.errors import GcodeError
-from costmodel.gcode_reference import reference_type_sums
+from costmodel.gcode.reference import reference_type_sums
 from costmodel.gcode import evaluate_gcode
 from costmodel.profiles import PrinterProfile
 

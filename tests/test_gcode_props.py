@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from costmodel.errors import GcodeError
 from costmodel.gcode import evaluate_gcode
-from costmodel.gcode_lex import parse_numbers
+from costmodel.gcode.lex import parse_numbers
 
 FAST = settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

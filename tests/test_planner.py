@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from costmodel.planner import Blocks, Junction, Planner, plan_time, trapezoid_time
+from costmodel.gcode.planner import Blocks, Junction, Planner, plan_time, trapezoid_time
 
 BIG = 1e9
 

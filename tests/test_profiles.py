@@ -9,7 +9,7 @@ import pytest
 
 from costmodel.errors import ProfileError
 from costmodel.profiles import PrinterProfile, available_profiles, load_profile
-from costmodel.slicer_settings import to_curaengine_settings, to_prusaslicer_ini
+from costmodel.profiles.slicer_settings import to_curaengine_settings, to_prusaslicer_ini
 
 DATA = Path(__file__).parent / "data" / "profiles"
 SHIPPED = {"prusa-mk4-pla", "ender3-pla", "bambu-x1c-pla", "bambu-x1c-petg", "prusaslicer-2.5-defaults"}
@@ -114,7 +114,7 @@ def test_bundle_flattens_inherits():
 
 
 def test_bundle_choose_other_preset():
-    from costmodel.profile_import import load_prusaslicer_ini
+    from costmodel.profiles.importers import load_prusaslicer_ini
 
     p, ignored = load_prusaslicer_ini(DATA / "bundle.ini", print_preset="0.30mm DRAFT")
     assert p.layer_height_mm == 0.3 and "some_unknown_key" in ignored

@@ -238,8 +238,8 @@ def test_model_input_decomposes_first(tmp_path, monkeypatch, capsys):
 # -- the profile as CuraEngine settings ------------------------------------------------------------------
 def test_cura_settings_follow_profile():
     from costmodel.profiles import load_profile
-    from costmodel.slicer_settings import to_curaengine_settings
-    from costmodel.support import CONTACT_MARGIN_MM, FIRST_LAYER_DENSITY
+    from costmodel.profiles.slicer_settings import to_curaengine_settings
+    from costmodel.mesh.support import CONTACT_MARGIN_MM, FIRST_LAYER_DENSITY
 
     prof = load_profile(None, overrides=["layer_height_mm=0.3", "support_threshold_deg=55"])
     s = to_curaengine_settings(prof)
@@ -262,7 +262,7 @@ def test_cura_settings_follow_profile():
 
 def test_resolve_cura_formulas(tmp_path):
     """Formulas evaluated on our leaf values, as the Cura front end would (CuraEngine never does)."""
-    from costmodel.slicer_settings import resolve_cura_settings
+    from costmodel.profiles.slicer_settings import resolve_cura_settings
 
     defs = {"settings": {"support": {"children": {
         "pat": {"type": "enum", "default_value": "lines"},

@@ -205,7 +205,7 @@ def collect(summary_path: str | Path, *, profiles: list | None = None, model: st
 
 
 def _collect_impl(summary, spath, profile_specs, model, gcode, gcode_parts, n_dec, thumbnails, progress):
-    from costmodel.cost import estimate
+    from costmodel.mesh.cost import estimate
     from costmodel.profiles import load_profile
 
     from ..render import PALETTE, render_3d

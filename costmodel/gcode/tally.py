@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .gcode_features import CUSTOM, N_BUCKETS, SUPPORT_IDS
+from .features import CUSTOM, N_BUCKETS, SUPPORT_IDS
 
 
 class Tally:

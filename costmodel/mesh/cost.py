@@ -2,8 +2,8 @@
 :func:`compare` (a whole model against its parts, the real support saving).
 
 ``up`` is always a direction in the mesh's own (input) frame that ends up printed as +z. The mesh is
-rotated so, dropped onto the bed (min z = 0) and sliced by :mod:`costmodel.slicer`; support comes from
-:mod:`costmodel.support`, model material and time from :mod:`costmodel.material`.
+rotated so, dropped onto the bed (min z = 0) and sliced by :mod:`costmodel.mesh.slicer`; support comes from
+:mod:`costmodel.mesh.support`, model material and time from :mod:`costmodel.mesh.material`.
 """
 from __future__ import annotations
 
@@ -13,10 +13,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from costmodel.errors import MeshError
-from costmodel.material import model_material, print_time
-from costmodel.profiles import PrinterProfile, load_profile
-from costmodel.slicer import contour_stats, layer_heights, rasterize_layers
-from costmodel.support import estimate_support
+from costmodel.mesh.material import model_material, print_time
+from costmodel.profiles.loader import load_profile
+from costmodel.profiles.schema import PrinterProfile
+from costmodel.mesh.slicer import contour_stats, layer_heights, rasterize_layers
+from costmodel.mesh.support import estimate_support
 
 PIXEL_MM = 0.25  # raster pitch (mm); grown for huge objects so the raster stays under VOXEL_BUDGET
 VOXEL_BUDGET = 16_000_000

@@ -21,7 +21,7 @@ import re
 from pathlib import Path
 
 from costmodel.errors import ProfileError
-from costmodel.profiles import PROFILE_FIELDS, PrinterProfile, from_mapping
+from costmodel.profiles.schema import PROFILE_FIELDS, PrinterProfile, from_mapping
 
 _SECTION = re.compile(r"^\[([^\]]+)\]\s*$")
 

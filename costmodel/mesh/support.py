@@ -1,9 +1,9 @@
-"""Support per layer from the slope profile, on the layer raster of :mod:`costmodel.slicer`.
+"""Support per layer from the slope profile, on the layer raster of :mod:`costmodel.mesh.slicer`.
 
 Model (PrusaSlicer 2.5 semantics, "grid" style by default):
 
 1. **Contact**: the first layer above a down-facing surface flatter than the threshold
-   (``overhang`` of :class:`~costmodel.slicer.LayerRaster`), optionally grown by ``CONTACT_MARGIN_MM``
+   (``overhang`` of :class:`~costmodel.mesh.slicer.LayerRaster`), optionally grown by ``CONTACT_MARGIN_MM``
    into free space.
 2. **Columns**: contacts are projected down layer by layer, leaving ``support_top_contact_mm`` of air
    under the model; a column ends where it meets the model (it is removed from the projection there)
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from costmodel.slicer import LayerRaster
+from costmodel.mesh.slicer import LayerRaster
 
 CONTACT_MARGIN_MM = 1.5  # PrusaSlicer SUPPORT_MATERIAL_MARGIN: contacts grow this far into free space
 FIRST_LAYER_DENSITY = 0.9  # PrusaSlicer raft_first_layer_density, used for the first support layer too

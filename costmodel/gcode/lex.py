@@ -20,7 +20,7 @@ from typing import Iterable, Iterator
 
 import numpy as np
 
-from .errors import GcodeError
+from ..errors import GcodeError
 
 PARAMS = "XYZEFIJRPST"
 """Words whose values are returned, in column order of :attr:`Tokens.values`."""

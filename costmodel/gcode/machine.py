@@ -10,10 +10,10 @@ import re
 
 import numpy as np
 
-from . import gcode_lex as lex
-from .gcode_config import CURA_DEFAULT_LIMITS, PRUSA_DEFAULT_LIMITS, EmbeddedInfo
+from . import lex
+from .config import CURA_DEFAULT_LIMITS, PRUSA_DEFAULT_LIMITS, EmbeddedInfo
 from .planner import Junction
-from .profiles import PrinterProfile
+from ..profiles.schema import PrinterProfile
 
 _K = lex.command_key
 _COL = lex.PARAM_COLUMN

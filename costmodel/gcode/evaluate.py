@@ -5,11 +5,11 @@ per normalised feature type and per layer, side by side with what the slicer its
 >>> cost.filament_mm, cost.time_s, cost.per_feature["support"]["mass_g"]   # doctest: +SKIP
 
 The file is read in chunks of about 1 MiB; each chunk is tokenized with numpy
-(:mod:`costmodel.gcode_lex`), positions are rebuilt with cumulative sums that restart at absolute
+(:mod:`costmodel.gcode.lex`), positions are rebuilt with cumulative sums that restart at absolute
 values and ``G92`` resets, extrusion is the part of the net E motion that goes beyond its running
 maximum (so retractions and the unretractions that refill them are not extrusion; this equals the
 slicer's "filament used"), and moves go to the streaming trapezoid planner
-(:mod:`costmodel.planner`). Only rare commands (mode changes, ``M20x`` limits) are read one by one.
+(:mod:`costmodel.gcode.planner`). Only rare commands (mode changes, ``M20x`` limits) are read one by one.
 Memory is bounded by the chunk size.
 """
 from __future__ import annotations
@@ -21,15 +21,15 @@ from typing import Iterable
 
 import numpy as np
 
-from . import gcode_lex as lex
-from .errors import GcodeError
-from .gcode_arcs import expand_arcs
-from .gcode_config import EmbeddedInfo
-from .gcode_features import CUSTOM, FEATURES, N_BUCKETS, OTHER, TRAVEL, find_markers
-from .gcode_machine import Machine, initial_machine, prescan
-from .gcode_tally import Tally, cumsum_reset, ffill, line_ffill
+from . import lex
+from ..errors import GcodeError
+from .arcs import expand_arcs
+from .config import EmbeddedInfo
+from .features import CUSTOM, FEATURES, N_BUCKETS, OTHER, TRAVEL, find_markers
+from .machine import Machine, initial_machine, prescan
+from .tally import Tally, cumsum_reset, ffill, line_ffill
 from .planner import Blocks, Junction, Planner
-from .profiles import PrinterProfile
+from ..profiles.schema import PrinterProfile
 
 _K = lex.command_key
 G0, G1, G2, G3, G4, G28, G92 = (_K("G", n) for n in (0, 1, 2, 3, 4, 28, 92))
@@ -353,7 +353,7 @@ def evaluate_gcode(source: str | os.PathLike | Iterable[bytes | str], *, profile
     ``profile``: material and machine limits used when the file's embedded config does not say
     (density, cost per kg, filament diameter, M201/M203/M204/M205 limits). ``planner=False``
     skips the time estimate (faster). ``junction``: force a junction model (see
-    :class:`costmodel.planner.Junction`); by default it follows the slicer that made the file.
+    :class:`costmodel.gcode.planner.Junction`); by default it follows the slicer that made the file.
     Raises :class:`~costmodel.errors.GcodeError` for binary or unreadable input.
     """
     if profile is None:

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .options import Choice
+from ..options import Choice
 
 
 class Junction(Choice):

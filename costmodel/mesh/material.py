@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from costmodel.slicer import LayerRaster
-from costmodel.support import SupportResult, flow_spacing_mm
+from costmodel.mesh.slicer import LayerRaster
+from costmodel.mesh.support import SupportResult, flow_spacing_mm
 
 INFILL_FACTOR = 1.0  # sparse infill plastic per (area x h x density); calibrated structure, see RESULTS.md
 TRAVEL_PER_ISLAND_MM = 10.0  # mean travel to reach an island on a layer
@@ -86,7 +86,7 @@ def _solid_mask(occ: np.ndarray, n_top: int, n_bottom: int, small_area_px: float
     for k in range(n_layers):
         run = np.where(occ[k], run + 1, 0).astype(np.int16)
         down[k] = run
-    from costmodel.support import _dilate_layers
+    from costmodel.mesh.support import _dilate_layers
 
     interior = occ & ~_dilate_layers(~occ, band_px) if band_px >= 0.5 else occ
     solid = occ & ((up <= n_top) | (down <= n_bottom))
