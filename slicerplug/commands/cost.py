@@ -2,8 +2,9 @@
 from __future__ import annotations
 
 import json
-import math
 import sys
+
+from costmodel.units import format_duration
 
 from ._common import add_profile_option, add_quiet_option
 
@@ -52,15 +53,6 @@ def _profile(args):
     return prof.replace(**changes)
 
 
-def _fmt_time(s: float | None) -> str:
-    if s is None or not isinstance(s, (int, float)) or math.isnan(s):
-        return "-"
-    s = int(round(s))
-    h, rem = divmod(s, 3600)
-    m, sec = divmod(rem, 60)
-    return f"{h}h {m:02d}m {sec:02d}s" if h else f"{m}m {sec:02d}s"
-
-
 def run(args) -> int:
     from costmodel.gcode import evaluate_gcode
     from slicerplug.progress import reporter
@@ -96,14 +88,14 @@ def _print_table(cost, *, layers: bool) -> None:
         if row["filament_mm"] == 0 and row["time_s"] == 0:
             continue
         t.add_row(name, f"{row['filament_mm']:.1f}", f"{row['volume_mm3']:.1f}", f"{row['mass_g']:.2f}",
-                  f"{row['cost']:.2f}", _fmt_time(row["time_s"]))
+                  f"{row['cost']:.2f}", format_duration(row["time_s"]))
     t.add_row("[b]total[/b]", f"[b]{cost.filament_mm:.1f}[/b]", f"{cost.volume_mm3:.1f}", f"{cost.mass_g:.2f}",
-              f"{cost.cost:.2f}", f"[b]{_fmt_time(cost.time_s)}[/b]")
+              f"{cost.cost:.2f}", f"[b]{format_duration(cost.time_s)}[/b]")
     rep = cost.slicer_reported
     if rep.get("filament_mm") is not None or rep.get("time_s") is not None:
         fil = rep.get("filament_mm")
         t.add_row(f"{cost.slicer} reported", "-" if fil is None else f"{fil:.1f}", "", "", "",
-                  _fmt_time(rep.get("time_s")))
+                  format_duration(rep.get("time_s")))
     console.print(t)
     console.print(f"material: Ø{cost.filament_diameter_mm:g} mm, {cost.density_g_cm3:g} g/cm³, "
                   f"{cost.cost_per_kg:g}/kg; limits from {cost.limits_from}; {cost.lines} lines, {cost.moves} moves")
@@ -118,5 +110,5 @@ def _print_table(cost, *, layers: bool) -> None:
             lt.add_column(col, justify="right")
         for row in cost.layers:
             lt.add_row(str(row["index"]), "-" if row["z_mm"] is None else f"{row['z_mm']:.2f}",
-                       f"{row['filament_mm']:.1f}", f"{row['support_filament_mm']:.1f}", _fmt_time(row["time_s"]))
+                       f"{row['filament_mm']:.1f}", f"{row['support_filament_mm']:.1f}", format_duration(row["time_s"]))
         console.print(lt)

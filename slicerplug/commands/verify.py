@@ -7,6 +7,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from costmodel.units import format_duration
+
 from ._common import add_profile_option, add_quiet_option
 
 
@@ -89,14 +91,6 @@ def _f(x, fmt: str) -> str:
     return "-" if x is None else format(x, fmt)
 
 
-def _time(s) -> str:
-    if s is None:
-        return "-"
-    s = int(round(s))
-    h, rem = divmod(s, 3600)
-    return f"{h}h{rem // 60:02d}m" if h else f"{rem // 60}m{rem % 60:02d}s"
-
-
 def print_table(doc: dict) -> None:
     """The whole-vs-parts table of a verify document (rich)."""
     from rich.console import Console
@@ -114,7 +108,7 @@ def print_table(doc: dict) -> None:
         cells = [name, status if ok else f"[red]{status}[/red]"]
         cells += [_f(r.get("support_volume_mm3"), ".1f"), _f(r.get("filament_mm"), ".0f"),
                   _f(r.get("mass_g"), ".2f"), _f(r.get("cost"), ".2f"),
-                  _time(r.get("time_s"))]
+                  format_duration(r.get("time_s"))]
         if r.get("notes") or r.get("error"):
             cells[0] += " *"
         t.add_row(*[f"[b]{c}[/b]" if bold else c for c in cells])

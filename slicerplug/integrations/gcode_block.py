@@ -21,6 +21,8 @@ import json
 import math
 import re
 
+from costmodel.units import format_duration
+
 BEGIN = b"; slicerplug begin"
 END = b"; slicerplug end"
 HEAD_BYTES = 4 << 20
@@ -115,15 +117,6 @@ def format_block(lines: list[str], *, newline: bytes = b"\n") -> bytes:
     return newline.join(out) + newline
 
 
-def _fmt_time(s) -> str:
-    if s is None or not isinstance(s, (int, float)) or math.isnan(s):
-        return "-"
-    s = int(round(s))
-    h, rem = divmod(s, 3600)
-    m, sec = divmod(rem, 60)
-    return f"{h}h {m:02d}m {sec:02d}s" if h else f"{m}m {sec:02d}s"
-
-
 def cost_lines(cost: dict, *, name: str, version: str, saving: dict | None = None,
                note: str | None = None) -> list[str]:
     """Text lines of the block from a :meth:`GcodeCost.to_dict` document.
@@ -142,9 +135,9 @@ def cost_lines(cost: dict, *, name: str, version: str, saving: dict | None = Non
         if row["filament_mm"] == 0 and row["time_s"] == 0:
             continue
         lines.append(f"{fname:<20}{row['filament_mm']:>12.1f}{row['mass_g']:>9.2f}{row['cost']:>9.2f}"
-                     f"{_fmt_time(row['time_s']):>12}")
+                     f"{format_duration(row['time_s']):>12}")
     lines.append(f"{'total':<20}{cost['filament_mm']:>12.1f}{cost['mass_g']:>9.2f}{cost['cost']:>9.2f}"
-                 f"{_fmt_time(cost['time_s']):>12}")
+                 f"{format_duration(cost['time_s']):>12}")
     mat = cost.get("material") or {}
     if mat:
         lines.append(f"material: diameter {mat.get('filament_diameter_mm'):g} mm, density "

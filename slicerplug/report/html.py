@@ -12,6 +12,8 @@ import html
 import json
 import math
 
+from costmodel.units import format_duration
+
 from ..render import PALETTE
 from .svgplot import line_plot
 
@@ -32,20 +34,13 @@ margin:12px 0}.dec img.pic{max-width:100%;height:auto}.thumbs{display:flex;flex-
 .note{color:#666;font-size:12px}.scroll{overflow-x:auto}
 """
 
+_NONE = "–"  # what a cell shows for a value that is missing
+
 
 def _num(v, digits: int = 0) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "–"
     return f"{v:,.{digits}f}"
-
-
-def _time(s) -> str:
-    if s is None or not isinstance(s, (int, float)) or not math.isfinite(s):
-        return "–"
-    s = int(round(s))
-    h, rem = divmod(s, 3600)
-    m, sec = divmod(rem, 60)
-    return f"{h}h {m:02d}m" if h else f"{m}m {sec:02d}s"
 
 
 def _pct(v) -> str:
@@ -81,7 +76,7 @@ def _metric_cells(d: dict, key: str) -> list[str]:
                   f"{key}.support_filament_mm"),
             _cell(d.get("filament_mm"), _num((d.get("filament_mm") or 0) / 1000, 2), f"{key}.filament_mm"),
             _cell(d.get("mass_g"), _num(d.get("mass_g"), 1), f"{key}.mass_g"),
-            _cell(d.get("time_s"), _time(d.get("time_s")), f"{key}.time_s"),
+            _cell(d.get("time_s"), format_duration(d.get("time_s"), missing=_NONE), f"{key}.time_s"),
             _cell(d.get("cost"), _num(d.get("cost"), 2), f"{key}.cost")]
 
 
@@ -114,7 +109,7 @@ def _profiles_table(data: dict) -> str:
     for p in profs:
         w = data["whole"][p]
         cells += [_cell(w["support_volume_mm3"], _num(w["support_volume_mm3"]), f"whole.{p}.support_volume_mm3"),
-                  _cell(w["time_s"], _time(w["time_s"])), _cell(w["cost"], _num(w["cost"], 2)), "<td>–</td>"]
+                  _cell(w["time_s"], format_duration(w["time_s"], missing=_NONE)), _cell(w["cost"], _num(w["cost"], 2)), "<td>–</td>"]
     rows.append('<tr class="whole"><td class="l">whole</td>' + "".join(cells) + "</tr>")
     for i, dec in enumerate(data["decompositions"]):
         cells = []
@@ -122,7 +117,7 @@ def _profiles_table(data: dict) -> str:
             t, s = dec["costs"][p]["totals"], dec["costs"][p]["saving"]
             key = f"decompositions.{i}.costs.{p}"
             cells += [_cell(t["support_volume_mm3"], _num(t["support_volume_mm3"]), f"{key}.totals.support_volume_mm3"),
-                      _cell(t["time_s"], _time(t["time_s"])), _cell(t["cost"], _num(t["cost"], 2)),
+                      _cell(t["time_s"], format_duration(t["time_s"], missing=_NONE)), _cell(t["cost"], _num(t["cost"], 2)),
                       _saving_cell(s.get("support_volume_mm3"), f"{key}.saving.support_volume_mm3")]
         rows.append(f'<tr><td class="l">#{dec["rank"]} ({dec["part_count"]} parts)</td>' + "".join(cells) + "</tr>")
     rows.append("</table></div>")
@@ -145,7 +140,7 @@ def _decomposition_block(i: int, dec: dict, prof: str, images: dict) -> str:
         out.append(f'<div class="thumb">{_img(images.get(f"thumb_{i}_{pi}"), name)}'
                    f'<div><span class="swatch" style="background:{color}"></span>{html.escape(str(name))}</div>'
                    f'<div>up ({up}) · pyr {_num(part.get("pyramidality"), 3)}</div>'
-                   f'<div>support {_num(pc.get("support_volume_mm3"))} mm³ · {_time(pc.get("time_s"))}</div></div>')
+                   f'<div>support {_num(pc.get("support_volume_mm3"))} mm³ · {format_duration(pc.get("time_s"), missing=_NONE)}</div></div>')
     out.append("</div>")
     if dec.get("missing_parts"):
         out.append(f'<p class="note">parts {dec["missing_parts"]} got no volume when cut.</p>')
@@ -180,7 +175,7 @@ def _gcode_section(g: dict) -> str:
         cells = []
         for k, _, div, dg in keys:
             v = d.get(k)
-            text = _time(v) if div is None else _num(None if v is None else v / div, dg)
+            text = format_duration(v, missing=_NONE) if div is None else _num(None if v is None else v / div, dg)
             cells.append(_cell(v, text, f"gcode.{key}.{k}"))
         return f'<tr{cls}><td class="l">{html.escape(label)}</td>' + "".join(cells) + "</tr>"
 
@@ -258,7 +253,7 @@ def _verify_section(v: dict) -> str:
             t = d.get("time_s")
             status = d.get("status", "")
             out.append(f'<tr><td class="l">{html.escape(label)}</td><td class="l">{html.escape(str(status))}</td>'
-                       f"{cells}<td>{_time(t if isinstance(t, (int, float)) else None)}</td></tr>")
+                       f"{cells}<td>{format_duration(t if isinstance(t, (int, float)) else None, missing=_NONE)}</td></tr>")
         out.append("</table>")
     sav = [(k, v.get(k)) for k in ("measured_saving", "estimated_saving", "costmodel_saving")]
     out.append('<table><tr>' + "".join(f"<th>{k.replace('_', ' ')}</th>" for k, _ in sav) + "</tr><tr>"
@@ -295,12 +290,12 @@ def render_html(report) -> str:
     best = decs[0] if decs else None
     title = f"slicerplug report — {html.escape(str(data['input']).replace(chr(92), '/').rsplit('/', 1)[-1])}"
     cards = [f'<div class="card">whole model ({html.escape(prof)})<b>{_num(w["support_volume_mm3"])} mm³</b>'
-             f'support · {_time(w["time_s"])} · cost {_num(w["cost"], 2)}</div>']
+             f'support · {format_duration(w["time_s"], missing=_NONE)} · cost {_num(w["cost"], 2)}</div>']
     if best:
         bc = best["costs"][prof]
         cards.append(f'<div class="card">best: {best["part_count"]} parts<b class="good">'
                      f'{_pct(bc["saving"].get("support_volume_mm3"))} less support</b>'
-                     f'{_num(bc["totals"]["support_volume_mm3"])} mm³ · {_time(bc["totals"]["time_s"])} · '
+                     f'{_num(bc["totals"]["support_volume_mm3"])} mm³ · {format_duration(bc["totals"]["time_s"], missing=_NONE)} · '
                      f'cost {_num(bc["totals"]["cost"], 2)}</div>')
     body = [f"<h1>{title}</h1>",
             f'<p class="meta">{html.escape(str(data["input"]))} · {html.escape(data["created"])} · '
