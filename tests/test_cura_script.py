@@ -1,17 +1,31 @@
-"""The Cura script (SlicerplugCost) through Cura's Script API, on CuraEngine G-code, and its installer.
+"""The Cura script (SlicerplugCost) inside real Cura, on CuraEngine G-code, and its installer.
 
-Cura's real ``plugins/PostProcessingPlugin/Script.py`` (from Debian's ``cura`` package, unpacked by
-``.ci/setup``) is used when present, with stand-ins for the Uranium modules it imports
-(``tests/fakecura/UM``); otherwise the stand-in ``tests/fakecura/PostProcessingPlugin/Script.py``.
-The script is loaded the way Cura loads user scripts.
+The Cura tests start Debian's Cura 4.13 (``cura`` + ``python3-uranium``, for ``/usr/bin/python3``) headless in
+a subprocess (``QT_QPA_PLATFORM=offscreen``, a throw-away ``HOME``): ``CuraApplication`` constructed and
+initialised as Cura's launcher does, Uranium's ``PluginRegistry`` loading Cura's own ``PostProcessingPlugin``
+(and ``FileLogger``, so ``cura.log`` is written), the script installed by ``slicerplug install-cura-script``
+into the user folder Cura scans, found by the plugin's ``loadAllScripts()``, added with ``addScriptToList()``
+(real ``Script.initialize()``: our settings JSON deserialised by Uranium's ``DefinitionContainer``, an
+``InstanceContainer`` and a ``ContainerStack`` in the ``ContainerRegistry``), its settings written to and
+restored from the printer's stack metadata as Cura does on restart, then run by the plugin when the output
+device manager emits ``writeStarted`` (what "Save to disk" does) on the G-code list of the scene.
+The only departures from a GUI start: plug-ins other than those two are not loaded, no QML is created,
+and the preference ``view/opengl_version_detect = force_modern`` is preset, because Qt's offscreen platform
+has no OpenGL and Uranium's OpenGL probe would otherwise end the process (exit 1) before Cura starts.
+
+Where ``/usr/bin/python3 -c "import UM, cura"`` fails (not Debian, or the packages are not installed) these
+tests skip with the reason; the helper and installer tests below run everywhere.
 """
 from __future__ import annotations
 
-import importlib.util
+import ast
+import json
+import os
 import re
 import shutil
 import subprocess
 import sys
+from functools import lru_cache
 from pathlib import Path
 
 import pytest
@@ -20,56 +34,56 @@ from costmodel.gcode import evaluate_gcode
 from slicerplug.cli import main
 from slicerplug.commands import install_cura_script as inst
 from slicerplug.integrations import CURA_SCRIPT
+from slicerplug.slicers import cura_resource_dirs
 
-ROOT = Path(__file__).resolve().parents[1]
-FAKECURA = Path(__file__).with_name("fakecura")
-CURA = ROOT / ".cache" / "cura"
-REAL_SCRIPT = CURA / "usr" / "lib" / "cura" / "plugins" / "PostProcessingPlugin" / "Script.py"
-FDMPRINTER = CURA / "usr" / "share" / "cura" / "resources" / "definitions" / "fdmprinter.def.json"
+SYSTEM_PYTHON = "/usr/bin/python3"  # the interpreter Debian's cura and python3-uranium are built for
+INSTALLED_DEFINITIONS = Path("/usr/share/cura/resources/definitions")
 ENGINE = shutil.which("CuraEngine")
-# Cura's own Script.py has a non-raw regex string ('\\.'): its compile warning is not ours
-pytestmark = pytest.mark.filterwarnings("ignore:invalid escape sequence:DeprecationWarning",
-                                        "ignore:invalid escape sequence:SyntaxWarning")
+CURA_VERSION = "4.13"  # the version folder Debian's Cura 4.13 reads user scripts from
+BEGIN, END = "; slicerplug begin\n", "; slicerplug end\n"
 
 
-@pytest.fixture
-def cura_api(tmp_path, monkeypatch):
-    """A ``PostProcessingPlugin`` package holding Cura's Script.py, importable as in Cura."""
-    for name in list(sys.modules):
-        if name == "UM" or name.startswith(("UM.", "PostProcessingPlugin")):
-            monkeypatch.delitem(sys.modules, name)
-    pkg = tmp_path / "plugins" / "PostProcessingPlugin"
-    pkg.mkdir(parents=True)
-    (pkg / "__init__.py").write_text("")
-    source = REAL_SCRIPT if REAL_SCRIPT.is_file() else FAKECURA / "PostProcessingPlugin" / "Script.py"
-    shutil.copyfile(source, pkg / "Script.py")
-    monkeypatch.syspath_prepend(str(FAKECURA))
-    monkeypatch.syspath_prepend(str(tmp_path / "plugins"))
-    yield source
-    for name in list(sys.modules):
-        if name == "UM" or name.startswith(("UM.", "PostProcessingPlugin")):
-            sys.modules.pop(name, None)
+def _clean_env(home: Path | None = None) -> dict[str, str]:
+    """A minimal environment for Debian's Python: nothing of pyenv's or pytest's, our CLI on PATH."""
+    bindirs = [os.path.dirname(p) for p in (shutil.which("slicerplug"), sys.executable) if p]
+    env = {"PATH": os.pathsep.join(dict.fromkeys(bindirs + ["/usr/bin", "/bin"])), "LANG": "C.UTF-8",
+           "QT_QPA_PLATFORM": "offscreen"}
+    if home is not None:
+        runtime = home / "runtime"
+        runtime.mkdir(mode=0o700, exist_ok=True)
+        env.update(HOME=str(home), XDG_RUNTIME_DIR=str(runtime))
+    return env
 
 
-def load_script(path: Path):
-    """As PostProcessingPlugin.loadScripts: module from the file, class named like it, initialize()."""
-    name = path.stem
-    spec = importlib.util.spec_from_file_location("PostProcessingPlugin.PostProcessingPlugin." + name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    script = getattr(module, name)()
-    data = script.getSettingData()
-    assert data["key"] == "SlicerplugCost" and data["name"]
-    script.initialize()
-    return module, script
+@lru_cache(maxsize=None)
+def cura_missing() -> str | None:
+    """Why real Cura cannot run here, or None."""
+    if not os.access(SYSTEM_PYTHON, os.X_OK):
+        return f"no {SYSTEM_PYTHON}: Debian's cura / python3-uranium are built for it (apt install cura)"
+    code = ("import UM, cura, cura.CuraApplication, PyQt5.QtCore, os; "
+            "print(os.path.dirname(os.path.dirname(os.path.realpath(cura.__file__))))")
+    try:
+        r = subprocess.run([SYSTEM_PYTHON, "-c", code], capture_output=True, text=True, timeout=60, env=_clean_env())
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"{SYSTEM_PYTHON} -c 'import UM, cura' could not run: {exc}"
+    if r.returncode != 0:
+        last = (r.stderr.strip().splitlines() or ["no message"])[-1]
+        return (f"{SYSTEM_PYTHON} -c 'import UM, cura' failed ({last}): install Debian's cura and python3-uranium "
+                "(bookworm: 4.13, with python3-pyqt5) to test the script in real Cura")
+    if not Path("/usr/lib/cura/plugins/PostProcessingPlugin/Script.py").is_file():
+        return "Cura's PostProcessingPlugin is not in /usr/lib/cura/plugins (Debian's cura package)"
+    return None
 
 
 def cura_layers(text: str) -> list[str]:
-    """Split G-code into Cura's list of strings: the start, then one string per ';LAYER:n'."""
-    return [part for part in re.split(r"(?=^;LAYER:-?\d)", text, flags=re.MULTILINE) if part]
+    """G-code as Cura's backend hands it to post-processing: the engine's header (up to the
+    ';Generated with' line), then the start G-code, then one string per ';LAYER:n'."""
+    cut = text.index("\n", text.index(";Generated with Cura_SteamEngine")) + 1
+    return [text[:cut]] + [part for part in re.split(r"(?=^;LAYER:-?\d)", text[cut:], flags=re.MULTILINE) if part]
 
 
 def _model(path: Path) -> None:
+    """A small tee: an 8 mm stem under a 30 mm bar, so the bar's overhang needs support."""
     import trimesh
 
     stem = trimesh.creation.box((8.0, 8.0, 10.0))
@@ -81,77 +95,220 @@ def _model(path: Path) -> None:
     m.export(path)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def cura_gcode(tmp_path_factory) -> Path:
-    if ENGINE is None or not FDMPRINTER.is_file():
-        pytest.skip("CuraEngine or Cura definitions (.ci/setup) missing")
+    """One CuraEngine 4.13 slice (support on) of the tee, with the installed Cura's definitions."""
+    if (INSTALLED_DEFINITIONS / "fdmprinter.def.json").is_file():
+        definitions = INSTALLED_DEFINITIONS
+    else:
+        dirs = cura_resource_dirs()
+        definitions = Path(dirs[0]) if dirs else None
+    if ENGINE is None or definitions is None:
+        pytest.skip("CuraEngine or Cura's fdmprinter.def.json missing (apt install cura-engine cura)")
     d = tmp_path_factory.mktemp("cura")
     model = d / "tee.stl"
     _model(model)
     out = d / "tee.gcode"
-    r = subprocess.run([ENGINE, "slice", "-j", str(FDMPRINTER), "-s", "support_enable=true", "-s",
-                        "layer_height=0.2", "-l", str(model), "-o", str(out)], capture_output=True, text=True,
+    r = subprocess.run([ENGINE, "slice", "-j", str(definitions / "fdmprinter.def.json"), "-s", "support_enable=true",
+                        "-s", "layer_height=0.2", "-l", str(model), "-o", str(out)], capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     return out
 
 
-def test_setting_data_is_valid_json_with_defaults(cura_api):
-    assert cura_api == REAL_SCRIPT or not REAL_SCRIPT.is_file()  # the real base class whenever it is there
-    _, script = load_script(CURA_SCRIPT)
-    assert script.getSettingValueByKey("timeout_s") == 300
-    assert script.getSettingValueByKey("command") == ""
-    assert script.getDefinitionId() == "SlicerplugCost"
+# Runs in Debian's /usr/bin/python3; argv: layers.json result.json. Every step is Cura's or Uranium's own code.
+_DRIVER = r'''
+import json, os, sys, time
+
+t0 = time.time()
+layers_path, out_path = sys.argv[1], sys.argv[2]
+sys.argv = ["/usr/bin/cura", "--headless"]  # as the launcher: Uranium takes the install prefix from argv[0]
+
+from cura.CuraApplication import CuraApplication
+from UM.PluginRegistry import PluginRegistry
+from UM.Resources import Resources
+from UM.Settings.ContainerRegistry import ContainerRegistry
+from UM.Settings.ContainerStack import ContainerStack
+from UM.i18n import i18nCatalog
+
+app = CuraApplication()
+app.addCommandLineOptions()
+app.parseCliOptions()
+app.initialize()
+app._i18n_catalog = i18nCatalog("cura")  # set by startSplashWindowPhase(); setGlobalContainerStack() uses it
+registry = PluginRegistry.getInstance()
+registry.initializeBeforePluginsAreLoaded()
+registry.addPluginLocation(os.path.join(CuraApplication.getInstallPrefix(), "lib", "cura"))  # as _loadPlugins()
+registry.loadPlugin("FileLogger")
+registry.loadPlugin("PostProcessingPlugin")
+plugin = registry.getPluginObject("PostProcessingPlugin")
+res = {"cura_version": app.getVersion(), "plugin_module": type(plugin).__module__,
+       "plugin_file": sys.modules[type(plugin).__module__].__file__, "start_s": time.time() - t0}
+
+stack = ContainerStack("printer")
+app.setGlobalContainerStack(stack)  # the plugin loads all scripts and restores the (empty) script list
+res["loaded"] = plugin.loadedScriptList
+res["label"] = plugin.getScriptLabelByKey("SlicerplugCost")
+plugin.addScriptToList("SlicerplugCost")  # "Add a script": a new instance, Script.initialize()
+script = plugin._script_list[-1]
+keys = list(script.getSettingData()["settings"])
+res["definition_id"] = script.getDefinitionId()
+registry_ = ContainerRegistry.getInstance()
+res["registered"] = [c.getId() for c in registry_.findDefinitionContainers(id="SlicerplugCost")]
+sstack = registry_.findContainerStacks(id=script.getStackId())[0]
+res["defaults"] = {k: [repr(script.getSettingValueByKey(k)), sstack.getProperty(k, "type"),
+                       sstack.getProperty(k, "label")] for k in keys}
+script._instance.setProperty("timeout_s", "value", 120)  # what the settings panel does
+plugin.writeScriptsToStack()
+res["stored"] = stack.getMetaDataEntry("post_processing_scripts")
+# Cura restarted / the printer switched: the script list comes back from the stack's metadata
+again = ContainerStack("printer_again")
+again.setMetaDataEntry("post_processing_scripts", res["stored"])
+app.setGlobalContainerStack(again)
+res["n_scripts"] = len(plugin._script_list)
+script = plugin._script_list[0]
+res["restored"] = {k: repr(script.getSettingValueByKey(k)) for k in keys}
+
+with open(layers_path, encoding="utf-8") as fh:
+    layers = json.load(fh)
+scene = app.getController().getScene()
+plate = CuraApplication.getInstance().getMultiBuildPlateModel().activeBuildPlate
+scene.gcode_dict = {plate: list(layers)}  # where CuraEngineBackend leaves the sliced G-code
+t1 = time.time()
+app.getOutputDeviceManager().writeStarted.emit(None)  # "Save to disk": the plugin runs its scripts
+res["execute_s"] = time.time() - t1
+res["out"] = scene.gcode_dict[plate]
+app.getOutputDeviceManager().writeStarted.emit(None)  # saved again
+res["out_second_save"] = scene.gcode_dict[plate]
+res["rerun"] = script.execute(list(res["out"]))  # our script on its own output
+script._instance.setProperty("command", "value", "slicerplug")  # looked up on PATH
+res["via_path"] = script.execute(list(layers))
+script._instance.setProperty("command", "value", "/nonexistent/slicerplug")
+res["bad_command"] = script.execute(list(layers))
+script._instance.setProperty("command", "value", "")
+res["junk"] = script.execute(["\x00\x01 junk"])
+with open(Resources.getStoragePath(Resources.Resources, "cura.log"), encoding="utf-8", errors="replace") as fh:
+    res["log"] = [line for line in fh.read().splitlines() if "SlicerplugCost" in line]
+res["total_s"] = time.time() - t0
+with open(out_path, "w", encoding="utf-8") as fh:
+    json.dump(res, fh)
+'''
+
+
+@pytest.fixture(scope="module")
+def in_cura(cura_gcode, tmp_path_factory) -> dict:
+    """The driver's results: Cura started headless, our script installed, added, restored and run."""
+    reason = cura_missing()
+    if reason:
+        pytest.skip(reason)
+    if shutil.which("slicerplug") is None:
+        pytest.skip("the slicerplug entry point is not on PATH (pip install -e .)")
+    d = tmp_path_factory.mktemp("incura")
+    home = d / "home"
+    config = home / ".config" / "cura" / CURA_VERSION
+    config.mkdir(parents=True)
+    # Qt's offscreen platform has no OpenGL: skip Uranium's OpenGL probe (it would sys.exit(1)); headless
+    # Cura creates no GL context anyway.
+    (config / "cura.cfg").write_text("[general]\nversion = 7\n\n[view]\nopengl_version_detect = force_modern\n")
+    data = home / ".local" / "share" / "cura" / CURA_VERSION
+    assert main(["install-cura-script", "--cura-dir", str(data)]) == 0  # as a user does
+    assert f'_SLICERPLUG_COMMAND = ["{sys.executable}", "-m", "slicerplug"]' in \
+        (data / "scripts" / "SlicerplugCost.py").read_text()
+    layers = cura_layers(cura_gcode.read_text())
+    (d / "layers.json").write_text(json.dumps(layers))
+    (d / "driver.py").write_text(_DRIVER)
+    r = subprocess.run([SYSTEM_PYTHON, str(d / "driver.py"), str(d / "layers.json"), str(d / "result.json")],
+                       capture_output=True, text=True, timeout=600, env=_clean_env(home), cwd=d)
+    assert r.returncode == 0 and (d / "result.json").is_file(), r.stderr[-3000:]
+    res = json.loads((d / "result.json").read_text())
+    res["layers"] = layers
+    return res
+
+
+def _block(text: str) -> str:
+    start = text.index(BEGIN)
+    return text[start:text.index(END, start) + len(END)]
+
+
+def _seconds(s: str) -> float:
+    return sum(float(n) * {"h": 3600, "m": 60, "s": 1}[u] for n, u in re.findall(r"(\d+(?:\.\d+)?)([hms])", s))
+
+
+def test_cura_loads_the_installed_script_and_its_settings(in_cura):
+    r = in_cura
+    assert r["cura_version"].startswith("4.13") and r["plugin_module"] == "PostProcessingPlugin.PostProcessingPlugin"
+    assert r["plugin_file"].startswith("/usr/lib/cura/plugins/PostProcessingPlugin/")
+    src = CURA_SCRIPT.read_text().replace("from ..Script import Script", "Script = object")
+    ns: dict = {}
+    exec(compile(src, str(CURA_SCRIPT), "exec"), ns)
+    ours = json.loads(ns["SlicerplugCost"]().getSettingDataString())
+    assert "SlicerplugCost" in r["loaded"] and "ChangeAtZ" in r["loaded"]  # beside Cura's bundled scripts
+    assert r["label"] == ours["name"]
+    assert r["definition_id"] == "SlicerplugCost" and r["registered"] == ["SlicerplugCost"]
+    # every setting as Uranium's DefinitionContainer read it: default value (typed), type, label
+    want = {k: [repr(s["default_value"]), s["type"], s["label"]] for k, s in ours["settings"].items()}
+    assert r["defaults"] == want
+    # written to the printer's metadata and restored as after a restart (values come back as strings)
+    assert "[SlicerplugCost]" in r["stored"] and "timeout_s = 120" in r["stored"]
+    assert r["n_scripts"] == 1
+    assert ast.literal_eval(r["restored"]["timeout_s"]) in (120, "120")
+    assert ast.literal_eval(r["restored"]["decompose"]) in (False, "False")
 
 
 @pytest.mark.slicer
-def test_cura_script_returns_same_layers_plus_block(cura_api, cura_gcode, tmp_path, capsys):
-    scripts = tmp_path / "cura" / "5.7" / "scripts"
-    assert main(["install-cura-script", "--cura-dir", str(scripts.parent)]) == 0
-    installed = scripts / "SlicerplugCost.py"
-    assert f'_SLICERPLUG_COMMAND = ["{sys.executable}", "-m", "slicerplug"]' in installed.read_text()
-    _, script = load_script(installed)
-    text = cura_gcode.read_text()
-    layers = cura_layers(text)
-    assert len(layers) > 10 and layers[1].startswith(";LAYER:0")
-    out = script.execute(list(layers))
+def test_cura_save_adds_the_block_to_engine_gcode(in_cura, cura_gcode):
+    layers, out = in_cura["layers"], in_cura["out"]
+    assert len(layers) > 10 and layers[2].startswith(";LAYER:0")
     assert len(out) == len(layers)
-    changed = [i for i, (a, b) in enumerate(zip(layers, out)) if a != b]
-    assert changed == [0]  # the block goes into the start string, every layer string is unchanged
+    assert [i for i, (a, b) in enumerate(zip(layers, out)) if a != b] == [0]  # every toolpath string unchanged
     head = out[0]
-    start = head.index("; slicerplug begin\n")
-    stop = head.index("; slicerplug end\n") + len("; slicerplug end\n")
-    assert head[:start] + head[stop:] == layers[0]
-    assert head[:start].endswith(";Generated with Cura_SteamEngine 4.13.0\n") or ";FLAVOR" in head[:start]
-    block = head[start:stop]
+    block = _block(head)
+    # the header gets the block right after CuraEngine's ';Generated with' line, Cura its ';POSTPROCESSED' mark
+    assert head == layers[0] + block + ";POSTPROCESSED\n"
     assert all(line.startswith(";") for line in block.splitlines())
-    # its figures are the evaluator's on the original file
-    per = evaluate_gcode(cura_gcode).to_dict()["per_feature"]
-    row = next(ln for ln in block.splitlines() if ln.startswith("; support "))
-    assert float(row.split()[2]) == pytest.approx(per["support"]["filament_mm"], abs=0.05)
-    assert per["support"]["filament_mm"] > 0
-    joined = "".join(out).encode()
-    after = evaluate_gcode(joined).to_dict()["per_feature"]
-    for name, r in per.items():
-        assert after[name]["filament_mm"] == pytest.approx(r["filament_mm"], abs=1e-9)
-    # run again on its own output (Cura re-saving): still exactly one block
-    again = script.execute(list(out))
-    assert "".join(again).count("; slicerplug begin") == 1
-    assert [a for a, b in zip(again[1:], layers[1:]) if a != b] == []
+    assert "".join(out).replace(block, "").replace(";POSTPROCESSED\n", "") == cura_gcode.read_text()
+    # the figures are the evaluator's on the same G-code
+    ev = evaluate_gcode(cura_gcode).to_dict()
+    js = json.loads(next(ln for ln in block.splitlines() if ln.startswith("; slicerplug_json "))
+                    .split(" ", 2)[2])
+    assert js["filament_mm"] == pytest.approx(ev["filament_mm"], abs=1e-3)
+    assert js["support_filament_mm"] == pytest.approx(ev["support_filament_mm"], abs=1e-3)
+    assert js["mass_g"] == pytest.approx(ev["mass_g"], abs=1e-3)
+    assert js["time_s"] == pytest.approx(ev["time_s"], abs=0.1)
+    assert ev["support_filament_mm"] > 0 and ev["time_s"] > 60
+    # the feature table: name, filament_mm, mass_g, cost, time
+    rows = {m[1]: (float(m[2]), _seconds(m[3])) for m in
+            (re.fullmatch(r"; (\w+) +([\d.]+) +[\d.]+ +[\d.]+ +(\d.*s)", ln) for ln in block.splitlines()) if m}
+    used = {name: f for name, f in ev["per_feature"].items() if f["filament_mm"] or f["time_s"]}
+    assert set(rows) == set(used) | {"total"} and {"support", "travel"} <= set(used)
+    for name, f in used.items():
+        assert rows[name][0] == pytest.approx(f["filament_mm"], abs=0.05), name
+        assert rows[name][1] == pytest.approx(f["time_s"], abs=1.0), name
+    assert rows["total"] == (pytest.approx(ev["filament_mm"], abs=0.05), pytest.approx(ev["time_s"], abs=1.0))
+    # what Cura then writes still evaluates the same
+    after = evaluate_gcode("".join(out).encode()).to_dict()["per_feature"]
+    for name, f in ev["per_feature"].items():
+        assert after[name]["filament_mm"] == pytest.approx(f["filament_mm"], abs=1e-9)
+    assert in_cura["out_second_save"] == out  # Cura's ';POSTPROCESSED' guard: not run twice
 
 
-def test_cura_script_failure_keeps_the_gcode(cura_api, tmp_path):
-    module, script = load_script(CURA_SCRIPT)
-    script._instance.setProperty("command", "value", str(tmp_path / "no-such-slicerplug"))
-    data = [";FLAVOR:Marlin\n;Generated with Cura_SteamEngine 4.13.0\nG28\n", ";LAYER:0\nG1 X1 E1\n"]
-    assert script.execute(list(data)) == data
-    # a command that runs but fails (not G-code): unchanged too
-    script._instance.setProperty("command", "value", f'"{sys.executable}" -m slicerplug')
-    junk = ["\x00\x01 junk"]
-    assert script.execute(list(junk)) == junk
-    from UM.Logger import Logger
+@pytest.mark.slicer
+def test_cura_script_rerun_and_command_on_path(in_cura):
+    layers, out = in_cura["layers"], in_cura["out"]
+    again = in_cura["rerun"]
+    assert "".join(again).count(BEGIN) == 1 and again[1:] == layers[1:]
+    assert _block(again[0]) == _block(out[0])
+    # the "command" setting 'slicerplug', found on PATH, gives the same result as the recorded command
+    assert in_cura["via_path"] == [layers[0] + _block(out[0])] + layers[1:]
 
-    assert any(level == "e" and "left unchanged" in msg for level, msg in Logger.messages)
+
+@pytest.mark.slicer
+def test_cura_script_failure_keeps_the_gcode_and_logs(in_cura):
+    assert in_cura["bad_command"] == in_cura["layers"]
+    assert in_cura["junk"] == ["\x00\x01 junk"]
+    errors = [ln for ln in in_cura["log"] if " - ERROR - " in ln and "[SlicerplugCost] G-code left unchanged" in ln]
+    assert len(errors) == 2 and "/nonexistent/slicerplug" in errors[0] and "NUL" in errors[1]
+    assert sum("[SlicerplugCost] added the slicerplug block" in ln for ln in in_cura["log"]) == 3
 
 
 def test_insert_block_places_at_boundaries():

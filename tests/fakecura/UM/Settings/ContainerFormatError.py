@@ -1,2 +1,0 @@
-class ContainerFormatError(Exception):
-    pass

@@ -1,2 +1,0 @@
-class DefinitionContainerInterface:
-    pass
