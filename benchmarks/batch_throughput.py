@@ -20,7 +20,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from slicerplug.batch import BatchOptions, run_batch  # noqa: E402
+from slicerplug.app import Options
+from slicerplug.batch import run_batch  # noqa: E402
 from slicerplug.decompose.pipeline import Params  # noqa: E402
 from slicerplug.input.shape import MESH_SUFFIXES  # noqa: E402
 
@@ -56,7 +57,7 @@ def main(argv=None) -> int:
         return 0
     models = _models(args.data, args.models)
     load0 = os.getloadavg()[0]
-    options = BatchOptions(params=Params(samples=args.samples, max_parts=args.max_parts, time_limit_s=args.time_limit))
+    options = Options(params=Params(samples=args.samples, max_parts=args.max_parts, time_limit_s=args.time_limit))
     results = [_one(f"local pool, {w} worker(s)", models, options, workers=int(w)) for w in args.workers.split(",")]
     if args.dask:
         from distributed import Client, LocalCluster

@@ -23,7 +23,7 @@ DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 def _one(path: str, pictures: str | None, q):
     try:
-        from slicerplug.api import decompose_file
+        from slicerplug.app import Options, decompose_model
         from slicerplug.decompose.pipeline import Params
 
         out = Path(pictures) / Path(path).stem if pictures else None
@@ -32,9 +32,9 @@ def _one(path: str, pictures: str | None, q):
             import tempfile
 
             with tempfile.TemporaryDirectory() as tmp:
-                doc = decompose_file(path, tmp, params=Params(), export=False, picture=False)
+                doc = decompose_model(path, tmp, Options(params=Params(), export=False, picture=False))
         else:
-            doc = decompose_file(path, out, params=Params(), export=False, picture=True)
+            doc = decompose_model(path, out, Options(params=Params(), export=False, picture=True))
         secs = time.perf_counter() - t
         c = doc["counts"]
         q.put(dict(ok=True, cells=c["cells"], blocks=c["blocks"], cands=c["candidates"], parts=doc["part_count"],

@@ -7,7 +7,7 @@ to 50 mm with ``planar_cut_baseline.scaled``), in a child process with a timeout
 - **whole**: sliced in the cost model's best orientation (what ``slicerplug.verify.compare`` uses) and in each
   of the 6 axis orientations; a mesh whose whole needs < 5 mm3 of support in the cost model's
   orientation is reported as "needs no support" and not counted.
-- **ours**: ``slicerplug.api.decompose_file`` with the defaults of ``slicerplug decompose`` (cost-model
+- **ours**: ``slicerplug.app.decompose_model`` with the defaults of ``slicerplug decompose`` (cost-model
   ranking ``saving_per_part``, connectors pins), then ``slicerplug.verify.compare.verify_summary`` (PrusaSlicer):
   every exported part sliced as written; measured saving = 1 - support(parts) / support(whole),
   ``estimated_saving`` from summary.json, gap = measured - estimated (points). Pins are not sliced.
@@ -191,12 +191,12 @@ def baseline(ctx: Ctx, mesh: trimesh.Trimesh, folder: Path, *, max_cuts: int) ->
 
 
 def ours(ctx: Ctx, model: Path, out: Path) -> dict:
-    """decompose_file with the CLI's defaults + verify_summary with PrusaSlicer."""
-    from slicerplug.api import decompose_file
+    """decompose_model with the CLI's defaults + verify_summary with PrusaSlicer."""
+    from slicerplug.app import Options, decompose_model
     from slicerplug.verify.compare import verify_summary
 
     t0 = time.perf_counter()
-    doc = decompose_file(model, out, profile=ctx.profile, rank="saving_per_part", picture=False)
+    doc = decompose_model(model, out, Options(profile=ctx.profile, rank="saving_per_part", picture=False))
     t1 = time.perf_counter()
     v = verify_summary(out / "summary.json", slicer="prusaslicer", profile=ctx.profile, jobs=ctx.jobs,
                        timeout_s=ctx.timeout_s)

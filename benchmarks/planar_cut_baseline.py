@@ -2,7 +2,7 @@
 
 For each mesh: axis-normal planes (x, y, z) at 7 heights (10 %..90 % of the extent); each half is
 laid cut-face down (the half below the plane prints upside down, the half above upright) and costed
-by the cost model; the cut with the least total support wins. Ours: `decompose_file` with the default
+by the cost model; the cut with the least total support wins. Ours: `decompose_model` with the default
 cost-model ranking. Both are compared with the whole model in its best orientation (cost model).
 Meshes smaller than 20 mm or larger than 150 mm are scaled to 50 mm (as in verify_meshes.py).
 
@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import costmodel  # noqa: E402
 from costmodel.mesh.cost import place  # noqa: E402
-from slicerplug.api import decompose_file  # noqa: E402
+from slicerplug.app import Options, decompose_model  # noqa: E402
 from slicerplug.parts.cutting import to_manifold, to_trimesh  # noqa: E402
 from slicerplug.input.shape import shape_from_mesh  # noqa: E402
 
@@ -82,8 +82,8 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             src = Path(tmp) / "model.stl"
             mesh.export(src)
-            doc = decompose_file(src, Path(tmp) / "out", profile=profile, rank="saving_per_part", picture=False,
-                                 connectors="none")
+            doc = decompose_model(src, Path(tmp) / "out", Options(profile=profile, rank="saving_per_part",
+                                                                 picture=False, connectors="none"))
         ours = doc.get("cost", {}).get("totals", {}).get("support_volume_mm3")
 
         def sav(x):

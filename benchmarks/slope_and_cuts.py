@@ -1,6 +1,6 @@
 """Issue 5 item 5: what slope-aware candidates and the planar-cut alternatives change, by the cost model.
 
-Three runs of `decompose_file` per mesh (default cost-model ranking `saving_per_part`, connectors none):
+Three runs of `decompose_model` per mesh (default cost-model ranking `saving_per_part`, connectors none):
   strict       the paper's strict pyramidality only, no planar cuts (`--strict-pyramidal --planar-cuts 0`)
   slope        slope-aware covers added (printable slope from the profile), no planar cuts (`--planar-cuts 0`)
   slope+cuts   the default: slope-aware covers and the best single planar cuts
@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from planar_cut_baseline import DATA, DEFAULT, scaled  # noqa: E402
 
-from slicerplug.api import decompose_file  # noqa: E402
+from slicerplug.app import Options, decompose_model  # noqa: E402
 from slicerplug.decompose.pipeline import Params  # noqa: E402
 
 MODES = {"strict": (Params(planar_cuts=0), True), "slope": (Params(planar_cuts=0), False),
@@ -33,8 +33,8 @@ MODES = {"strict": (Params(planar_cuts=0), True), "slope": (Params(planar_cuts=0
 def run(src: Path, out: Path, mode: str, profile) -> dict:
     params, strict = MODES[mode]
     t = time.perf_counter()
-    doc = decompose_file(src, out, params=params, rank="saving_per_part", picture=False, connectors="none",
-                         profile=profile, strict_pyramidal=strict)
+    doc = decompose_model(src, out, Options(params=params, rank="saving_per_part", picture=False, connectors="none",
+                                           profile=profile, strict_pyramidal=strict))
     alts = [doc] + doc["alternatives"]
     good = [a["part_count"] for a in alts if a.get("estimated_saving", 0) >= 0.9]
     return {"parts": doc["part_count"], "source": doc.get("source"), "saving": doc["estimated_saving"],

@@ -2,7 +2,7 @@
 
 For each mesh of ``--meshes`` (default ../shared/data/meshes, read-only), smallest files first: scale it so
 its largest extent is ``--size`` mm when it is smaller than 20 mm or larger than 150 mm (unit meshes),
-decompose it with the default settings (``slicerplug.api.decompose_file``: engine default samples, the
+decompose it with the default settings (``slicerplug.app.decompose_model``: engine default samples, the
 cost-model ranking), then ``slicerplug.verify.compare.verify_summary`` with each slicer of ``--slicers``.
 
 *estimated* is summary.json ``estimated_saving`` (the cost model's saving of the chosen alternative);
@@ -56,7 +56,7 @@ def one(mesh_path: str, work: str, *, size_mm: float, samples: int | None, sets:
         slicers: list[str], slice_timeout_s: float, rank: str = "saving_per_part") -> dict:
     """Decompose + verify one mesh (run in a child process); the cache file is rewritten after each stage."""
     from costmodel.profiles import load_profile
-    from slicerplug.api import decompose_file
+    from slicerplug.app import Options, decompose_model
     from slicerplug.decompose.pipeline import Params
     from slicerplug.verify.compare import verify_summary
 
@@ -69,8 +69,8 @@ def one(mesh_path: str, work: str, *, size_mm: float, samples: int | None, sets:
     prof = load_profile(None, overrides=sets)
     t0 = time.perf_counter()
     try:
-        doc = decompose_file(model, out / "parts", params=Params(samples=samples), profile=prof, picture=False,
-                             rank=rank)
+        doc = decompose_model(model, out / "parts", Options(params=Params(samples=samples), profile=prof,
+                                                            picture=False, rank=rank))
     except Exception as exc:  # noqa: BLE001 - a benchmark records every failure and goes on
         res["error"] = f"decomposition failed: {type(exc).__name__}: {str(exc)[:160]}"
         _save(cache, res)

@@ -23,12 +23,12 @@ import shutil
 import tempfile
 import time
 import uuid
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from costmodel.errors import CostModelError
 
-from .decompose.pipeline import Params
+from .app import Options
 from .errors import InputError, SlicerplugError
 from .fileio import atomic_write_bytes, atomic_write_json, atomic_write_text
 from .progress import Reporter, Silent
@@ -40,23 +40,6 @@ COLUMNS = ("model", "dimension", "status", "error", "part_count",
            "whole_time_s", "parts_time_s", "estimated_saving", "deficit_saving", "seconds", "input")
 TIMING_COLUMNS = ("seconds",)
 _COST_COLUMNS = COLUMNS[5:11]
-
-
-@dataclass(frozen=True)
-class BatchOptions:
-    """What each model's task does: pipeline ``params``, the cost-model ``profile`` (a loaded
-    :class:`costmodel.profiles.PrinterProfile`, or None for the default), connectors and picture."""
-
-    params: Params = Params()
-    profile: object = None
-    connectors: str = "pins"
-    picture: bool = True
-
-    def fingerprint(self) -> dict:
-        """JSON-able identity of the options; ``resume`` recomputes models done with other options."""
-        prof = getattr(self.profile, "name", None) if self.profile is not None else None
-        return {"params": {k: str(v) for k, v in asdict(self.params).items()}, "profile": prof,
-                "connectors": self.connectors, "picture": self.picture}
 
 
 @dataclass
@@ -146,7 +129,7 @@ def _one_line(exc: BaseException) -> str:
 
 
 def process_model(input_path: str | os.PathLike, out_root: str | os.PathLike, model: str, *,
-                  options: BatchOptions = BatchOptions()) -> dict:
+                  options: Options = Options()) -> dict:
     """The per-model task: decompose ``input_path`` and cost it into ``out_root/model/``; returns its row.
 
     Never raises for a bad model (the row says ``failed`` and why); the folder appears complete or not
@@ -179,15 +162,13 @@ def process_model(input_path: str | os.PathLike, out_root: str | os.PathLike, mo
     return row
 
 
-def _process_impl(path: Path, work: Path, options: BatchOptions, t0: float) -> dict:
-    from .api import write_result
-    from .decompose.pipeline import decompose
+def _process_impl(path: Path, work: Path, options: Options, t0: float) -> dict:
+    from .app import decompose_model
     from .input.shape import load_shape
 
     shape = load_shape(path)
-    decomp = decompose(shape, options.params)
-    doc = write_result(decomp, work, params=options.params, export=True, connectors=options.connectors,
-                       profile=options.profile, picture=options.picture, t0=t0)
+    # the parts are costed below: always exported, whatever the options say
+    doc = decompose_model(shape, work, replace(options, export=True))
     row = {"dimension": shape.dimension, "part_count": doc["part_count"],
            "estimated_saving": doc.get("estimated_saving"), "deficit_saving": doc.get("deficit_saving")}
     if shape.dimension == 3:
@@ -250,7 +231,7 @@ def read_done(out_root: str | os.PathLike, model: str) -> dict | None:
 
 # ----------------------------------------------------------------------------------------------- runs
 
-def run_batch(inputs, out_dir: str | os.PathLike, *, options: BatchOptions = BatchOptions(),
+def run_batch(inputs, out_dir: str | os.PathLike, *, options: Options = Options(),
               workers: int | None = None, scheduler: str | None = None, client=None, resume: bool = False,
               retries: int = 2, progress: Reporter | None = None) -> BatchReport:
     """Run :func:`process_model` for every path of ``inputs`` (list of paths, or a folder / list file

@@ -9,12 +9,13 @@ from pathlib import Path
 
 import pytest
 
-from slicerplug.batch import (COLUMNS, TIMING_COLUMNS, BatchOptions, discover_inputs, model_names,
+from slicerplug.app import Options
+from slicerplug.batch import (COLUMNS, TIMING_COLUMNS, discover_inputs, model_names,
                               process_model, read_catalog, read_done, run_batch)
 from slicerplug.cli import main
 from slicerplug.decompose.pipeline import Params
 
-OPTIONS = BatchOptions(params=Params(samples=1000, max_parts=3), picture=False)
+OPTIONS = Options(params=Params(samples=1000, max_parts=3), picture=False)
 I_WKT = "POLYGON ((0 0, 30 0, 30 5, 18 5, 18 25, 30 25, 30 30, 0 30, 0 25, 12 25, 12 5, 0 5, 0 0))"
 L_WKT = "POLYGON ((0 0, 40 0, 40 10, 10 10, 10 40, 0 40, 0 0))"
 U_WKT = "POLYGON ((0 0, 30 0, 30 20, 22 20, 22 8, 8 8, 8 20, 0 20, 0 0))"
@@ -180,7 +181,7 @@ def test_interrupt_then_resume_recomputes_nothing_finished(local_run, catalog_di
     assert _comparable(tmp_path) == _comparable(out_local)
     # other options: nothing is reused
     again = run_batch([catalog_dir / "L.wkt"], tmp_path, resume=True, workers=1,
-                      options=BatchOptions(params=Params(samples=1200, max_parts=3), picture=False))
+                      options=Options(params=Params(samples=1200, max_parts=3), picture=False))
     assert again.computed == ["L"] and not again.reused
 
 

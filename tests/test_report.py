@@ -48,14 +48,14 @@ def _gcode(support_e: float, model_e: float, layers: int = 3) -> str:
 
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
-    from slicerplug.api import decompose_file
+    from slicerplug.app import Options, decompose_model
     from slicerplug.decompose.pipeline import Params
 
     root = tmp_path_factory.mktemp("report")
     model = root / "spool.stl"
     _spool().export(model)
     out = root / "out"
-    decompose_file(model, out, params=Params(samples=2000), connectors="none")
+    decompose_model(model, out, Options(params=Params(samples=2000), connectors="none"))
     (root / "whole.gcode").write_text(_gcode(2.0, 3.0))
     (root / "p1.gcode").write_text(_gcode(0.0, 3.0))
     (root / "p2.gcode").write_text(_gcode(0.5, 1.0, layers=2))

@@ -194,14 +194,14 @@ def test_a_one_part_answer_is_written_in_the_whole_models_best_orientation(tmp_p
     """When the ranking keeps the model whole it was costed in its best orientation; the part file
     must be placed that way too (not along the engine's up-vector)."""
     import costmodel
-    from slicerplug.api import decompose_file
+    from slicerplug.app import Options, decompose_model
 
     mesh = _tee_mesh(angle=0.4)
     mesh.apply_transform(trimesh.transformations.rotation_matrix(0.7, [1, 0, 0]))
     src = tmp_path / "tee.stl"
     mesh.export(src)
-    doc = decompose_file(src, tmp_path / "out", params=Params(samples=3000, time_limit_s=5.0), rank="saving_per_part",
-                         picture=False, connectors="none")
+    doc = decompose_model(src, tmp_path / "out", Options(params=Params(samples=3000, time_limit_s=5.0),
+                                                         rank="saving_per_part", picture=False, connectors="none"))
     assert doc["part_count"] == 1  # an extruded T prints without support lying on its side
     # the export may snap the up-vector onto the exact normal of the face it rests on (within 10 deg)
     assert float(np.dot(doc["parts"][0]["up"], doc["ranking"]["whole"]["up"])) > np.cos(np.radians(1.0))

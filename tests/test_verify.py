@@ -211,17 +211,17 @@ def test_bad_summary(tmp_path):
 
 @needs_prusa
 def test_model_input_decomposes_first(tmp_path, monkeypatch, capsys):
-    """Given a MODEL, verify runs decompose_file into --out (here a stand-in writing a known one-part result)."""
-    import slicerplug.api
+    """Given a MODEL, verify runs decompose_model into --out (here a stand-in writing a known one-part result)."""
+    import slicerplug.app
 
     calls = []
 
-    def fake_decompose(src, out, **kw):
-        calls.append((str(src), str(out), kw["params"].samples, kw["rank"]))
+    def fake_decompose(src, out, options, **kw):
+        calls.append((str(src), str(out), options.params.samples, options.rank.value))
         cube = cube_mesh(12.0)
         return _write_summary(Path(out), cube, [cube], estimated_saving=0.0)
 
-    monkeypatch.setattr(slicerplug.api, "decompose_file", fake_decompose)
+    monkeypatch.setattr(slicerplug.app, "decompose_model", fake_decompose)
     model = tmp_path / "cube.stl"
     cube_mesh(12.0).export(str(model))
     argv = ["verify", str(model), "--slicer", "prusaslicer", "--samples", "300", "-o", str(tmp_path / "out"),

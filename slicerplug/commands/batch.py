@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..app import add_pipeline_options
 from ._common import add_profile_option, add_quiet_option
 
 
@@ -20,11 +21,7 @@ def register(sub) -> None:
                    help="run on this Dask distributed scheduler instead of a local pool (see docs/batch.md)")
     p.add_argument("--resume", action="store_true", help="skip models already finished in OUT with the same options")
     p.add_argument("--retries", type=int, default=2, help="tries again for a task lost with its worker (default 2)")
-    p.add_argument("--samples", type=int, default=5000, help="interior samples n per model (default 5000)")
-    p.add_argument("--max-parts", type=int, default=8, help="largest part count to consider (default 8)")
-    p.add_argument("--time-limit", type=float, default=10.0, help="CP-SAT time limit per solve, s")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--connectors", default="pins", help="pins (default) or none")
+    add_pipeline_options(p, exporting=False)  # each model as by `slicerplug decompose`
     p.add_argument("--no-picture", action="store_true", help="do not render decomposition.png per model")
     add_profile_option(p)
     add_quiet_option(p)
@@ -34,13 +31,12 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from costmodel.profiles import load_profile
 
-    from ..batch import BatchOptions, run_batch
-    from ..decompose.pipeline import Params
+    from ..app import options_from_args
+    from ..batch import run_batch
     from ..progress import reporter
 
-    params = Params(samples=args.samples, max_parts=args.max_parts, time_limit_s=args.time_limit, seed=args.seed)
     profile = load_profile(args.profile, overrides=args.set)  # fails here, before any work, when bad
-    options = BatchOptions(params=params, profile=profile, connectors=args.connectors, picture=not args.no_picture)
+    options = options_from_args(args, profile=profile, picture=not args.no_picture)
     report = run_batch(args.source, args.out, options=options, workers=args.workers, scheduler=args.scheduler,
                        resume=args.resume, retries=args.retries, progress=reporter(quiet=args.quiet))
     if not args.quiet:

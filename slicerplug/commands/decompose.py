@@ -5,6 +5,7 @@ import argparse
 import json
 import sys
 
+from ..app import add_pipeline_options
 from ._common import add_profile_option, add_quiet_option
 
 
@@ -15,29 +16,7 @@ def register(sub) -> None:
                                    "(STL) and a 3MF plate.")
     p.add_argument("input", help="mesh (.stl .obj .off .ply .3mf) or 2D shape (.geojson .wkt .svg .png .gif .pgm)")
     p.add_argument("-o", "--out", required=True, help="output folder")
-    p.add_argument("--samples", type=int, default=None,
-                   help="interior samples n (default 5000 in 2D, 10000 voxels in 3D)")
-    p.add_argument("--directions", type=int, default=None,
-                   help="base directions m (default 36 in 2D, 64 axes in 3D)")
-    p.add_argument("--threshold", type=float, default=None,
-                   help="pyramidality threshold y* (default: from 0.95 down until a cover exists)")
-    p.add_argument("--max-parts", type=int, default=8, help="largest part count to consider (default 8)")
-    p.add_argument("--overlap", action="store_true", help="overlapping cover (CP-SAT set cover)")
-    p.add_argument("--method", default="exact", help="exact (CP-SAT, default) or greedy (the paper's baseline)")
-    p.add_argument("--time-limit", type=float, default=10.0, help="CP-SAT time limit per solve, s")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--no-export", action="store_true", help="3D: do not cut and write part files")
-    p.add_argument("--connectors", default="pins", help="pins (default) or none")
-    p.add_argument("--rank", default="saving_per_part",
-                   help="3D: order the alternatives by the cost model — saving_per_part (default: real "
-                        "support saving / part count), saving, filament, time, pd_score (the paper's eq. 6) "
-                        "— or none (keep the paper's order, skip the cost model)")
-    p.add_argument("--strict-pyramidal", action="store_true",
-                   help="3D: only the paper's strict pyramidality (default: also covers whose parts' overhangs "
-                        "stay within the profile's printable slope)")
-    p.add_argument("--planar-cuts", type=int, default=4,
-                   help="3D: try the N best single axis-normal cuts as alternatives; the cost model keeps the "
-                        "best two (default 4; 0: none)")
+    add_pipeline_options(p)
     p.add_argument("--json", action="store_true", help="print summary.json to stdout")
     add_profile_option(p)
     add_quiet_option(p)
@@ -45,22 +24,16 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..api import decompose_file
-    from ..decompose.pipeline import Params
+    from ..app import decompose_model, options_from_args
     from ..progress import reporter
 
-    params = Params(samples=args.samples, directions=args.directions, threshold=args.threshold,
-                    max_parts=args.max_parts, method=args.method, overlap=args.overlap,
-                    time_limit_s=args.time_limit, seed=args.seed, planar_cuts=args.planar_cuts)
     profile = None
     if args.profile or args.set:
         from costmodel.profiles import load_profile
 
         profile = load_profile(args.profile, overrides=args.set)
-    rank = None if str(args.rank).lower() == "none" else args.rank
-    doc = decompose_file(args.input, args.out, params=params, export=not args.no_export,
-                         connectors=args.connectors, profile=profile, rank=rank,
-                         strict_pyramidal=args.strict_pyramidal, progress=reporter(quiet=args.quiet))
+    doc = decompose_model(args.input, args.out, options_from_args(args, profile=profile),
+                          progress=reporter(quiet=args.quiet))
     if args.json:
         json.dump(doc, sys.stdout, indent=2)
         print()

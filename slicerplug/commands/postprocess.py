@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import sys
 
+from ..app import add_pipeline_options
 from ._common import add_profile_option, add_quiet_option
 
 
@@ -28,27 +29,21 @@ def register(subparsers) -> None:
                    help="also export the parts into <name>.slicerplug-parts/ beside the output")
     p.add_argument("--report", action="store_true", help="also write <name>.slicerplug.html beside the output")
     p.add_argument("--strict", action="store_true", help="exit 2 on any failure (default: warn and exit 0)")
+    add_pipeline_options(p, exporting=False)  # the predicted saving: decomposed as by `slicerplug decompose`
     add_profile_option(p)
     add_quiet_option(p)
     p.set_defaults(func=run)
 
 
-def _profile_args(args) -> list[str]:
-    out = []
-    if args.profile is not None:
-        out += ["--profile", args.profile]
-    for item in args.set or []:
-        out += ["--set", item]
-    return out
-
-
 def run(args) -> int:
     try:
         from .cost import _profile
+        from slicerplug.app import options_from_args
         from slicerplug.integrations.prusaslicer import postprocess_gcode
 
         result = postprocess_gcode(args.gcode, model=args.model, decompose=args.decompose, report=args.report,
-                                   profile=_profile(args), strict=args.strict, profile_args=_profile_args(args))
+                                   profile=_profile(args), strict=args.strict,
+                                   options=options_from_args(args))
     except KeyboardInterrupt:
         raise
     except Exception as exc:  # noqa: BLE001 - a post-processor must never break the slicer's export

@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..app import add_pipeline_options
+from ..app import add_pipeline_options
 from ._common import add_profile_option, add_quiet_option
 
 
@@ -20,14 +22,12 @@ def register(subparsers) -> None:
     p.add_argument("--out", default=None, metavar="DIR",
                    help="MODEL input: result folder for the decomposition (default REPORT_parts beside the page)")
     p.add_argument("--model", default=None, help="SUMMARY input: the model mesh, when summary.json's path is stale")
-    p.add_argument("--samples", type=int, default=5000, help="MODEL input: interior samples (default 5000)")
-    p.add_argument("--max-parts", type=int, default=8, help="MODEL input: largest part count (default 8)")
-    p.add_argument("--seed", type=int, default=0)
     p.add_argument("--decompositions", type=int, default=4, metavar="N",
                    help="how many decompositions (best first) to cost and show (default 4)")
     p.add_argument("--gcode", default=None, metavar="WHOLE.gcode", help="G-code of the model printed whole")
     p.add_argument("--gcode-parts", nargs="+", default=[], metavar="PART.gcode", help="G-code of the parts")
     p.add_argument("--no-thumbnails", action="store_true", help="skip the per-part pictures (faster)")
+    add_pipeline_options(p, exporting=False)  # MODEL input: as `slicerplug decompose`
     add_profile_option(p, multiple=True)
     add_quiet_option(p)
     p.set_defaults(func=run)
@@ -59,13 +59,11 @@ def run(args: argparse.Namespace) -> int:
         if _is_result(src):
             summary = src
         else:
-            from ..api import decompose_file
-            from ..decompose.pipeline import Params
+            from ..app import decompose_model, options_from_args
 
             out = Path(args.out) if args.out else out_html.with_name(out_html.stem + "_parts")
             rep.stage(f"decomposing {src.name}")
-            decompose_file(src, out, params=Params(samples=args.samples, max_parts=args.max_parts, seed=args.seed),
-                           profile=profiles[0], progress=_KeepOpen(rep))
+            decompose_model(src, out, options_from_args(args, profile=profiles[0]), progress=_KeepOpen(rep))
             summary = out / "summary.json"
         report = write_report(summary, out_html, profiles=profiles, model=args.model, gcode=args.gcode,
                               gcode_parts=args.gcode_parts, decompositions=args.decompositions,

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from costmodel.units import format_duration
 
+from ..app import add_pipeline_options
 from ._common import add_profile_option, add_quiet_option
 
 
@@ -30,11 +31,7 @@ def register(subparsers) -> None:
     p.add_argument("--jobs", type=int, default=2, help="slicer runs in parallel (default 2)")
     p.add_argument("--timeout", type=float, default=600.0, help="per slicer run, s (default 600)")
     p.add_argument("-o", "--out", default=None, help="MODEL input: folder for the decomposition and verify.json")
-    p.add_argument("--samples", type=int, default=None,
-                   help="MODEL input: decomposition samples (default: the engine's, as `slicerplug decompose`)")
-    p.add_argument("--rank", default="saving_per_part",
-                   help="MODEL input: how the decomposition's alternatives are ranked (as `slicerplug decompose`; "
-                        "default saving_per_part, the cost model's saving per part; none: the engine's order)")
+    add_pipeline_options(p, exporting=False)  # MODEL input: decomposed as by `slicerplug decompose`
     add_quiet_option(p)
     p.set_defaults(func=run)
 
@@ -71,19 +68,17 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _verify_model(src: Path, args, profile, rep) -> dict:
-    from ..api import decompose_file
-    from ..decompose.pipeline import Params
+    from ..app import decompose_model, options_from_args
     from ..verify.compare import verify_summary
 
     kw = dict(slicer=args.slicer, slicer_path=args.slicer_path, profile=profile, jobs=args.jobs,
               keep_gcode=args.keep_gcode, timeout_s=args.timeout, progress=rep)
-    params = Params(samples=args.samples)
-    rank = None if str(args.rank).lower() == "none" else args.rank
+    options = options_from_args(args, profile=profile, picture=False)
     if args.out is not None:
-        decompose_file(src, args.out, params=params, profile=profile, rank=rank, picture=False, progress=rep)
+        decompose_model(src, args.out, options, progress=rep)
         return verify_summary(Path(args.out) / "summary.json", **kw)
     with tempfile.TemporaryDirectory(prefix="slicerplug-verify-") as tmp:
-        decompose_file(src, tmp, params=params, profile=profile, rank=rank, picture=False, progress=rep)
+        decompose_model(src, tmp, options, progress=rep)
         return verify_summary(Path(tmp) / "summary.json", write=False, **kw)
 
 

@@ -17,7 +17,7 @@ import os
 import stat
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from . import gcode_block
@@ -172,18 +172,16 @@ def write_block(path: str | os.PathLike, lines: list[str]) -> bytes:
     return block
 
 
-def _write_report(result_dir: Path, model: Path, gcode: Path, html: Path, *, profile_args: list[str]) -> str | None:
-    """Run ``slicerplug report RESULT_DIR --model MODEL --gcode GCODE -o HTML``; returns why not on failure."""
-    import importlib.util
+def _write_report(result_dir: Path, model: Path, gcode: Path, html: Path, *, profile) -> str | None:
+    """The HTML report of ``result_dir`` (with the whole model's G-code measured); returns why not on failure."""
+    from costmodel.errors import CostModelError
+    from slicerplug.errors import SlicerplugError
+    from slicerplug.report import write_report
 
-    if importlib.util.find_spec("slicerplug.commands.report") is None:
-        return "HTML report not written: this slicerplug build has no report command"
-    from slicerplug.cli import main
-
-    rc = main(["report", str(result_dir), "--model", str(model), "--gcode", str(gcode), "-q", *profile_args,
-               "-o", str(html)])
-    if rc != 0:
-        return f"HTML report not written: slicerplug report exited with {rc}"
+    try:
+        write_report(result_dir / "summary.json", html, profiles=[profile], model=model, gcode=gcode)
+    except (SlicerplugError, CostModelError, OSError, ValueError) as exc:
+        return f"HTML report not written: {' '.join(str(exc).split()) or type(exc).__name__}"
     return None
 
 
@@ -199,47 +197,52 @@ def output_dir(gcode_path: Path, final: Path, model: Path, *, env: dict) -> Path
 
 
 def _predict_saving(model: Path, gcode: Path, final: Path, *, decompose: bool, report: bool, profile,
-                    profile_args: list[str], env: dict) -> tuple[dict, list[str]]:
+                    env: dict, options=None) -> tuple[dict, list[str]]:
     """Decompose ``model``; with ``decompose`` the parts are exported into :func:`output_dir`."""
     notes: list[str] = []
     stem = _stem(final)
     saving: dict = {"model": model.name}
-    if decompose or report:
-        from slicerplug.api import decompose_file
+    from slicerplug.app import Options, decompose_model
 
+    # the same run as `slicerplug decompose` (cost-model ranking included), so the saving written into the
+    # G-code is the one the command line reports; the parts are kept only when asked for
+    options = replace(options or Options(), profile=profile, picture=report, export=True)
+    if decompose or report:
         where = output_dir(gcode, final, model, env=env)
         out_dir = where / f"{stem}.slicerplug-parts"
-        doc = decompose_file(model, out_dir, export=decompose, profile=profile)
-        saving.update(part_count=doc.get("part_count"), estimated_saving=doc.get("estimated_saving"))
+        doc = decompose_model(model, out_dir, options)
+        saving.update(part_count=doc.get("part_count"), estimated_saving=doc.get("estimated_saving"),
+                      source=doc.get("source"))
         if decompose:
             saving["parts_dir"] = str(out_dir)
         if report:
             html = where / f"{stem}.slicerplug.html"
-            why = _write_report(out_dir, model, gcode, html, profile_args=profile_args)
+            why = _write_report(out_dir, model, gcode, html, profile=profile)
             if why:
                 notes.append(why)
             else:
                 saving["report"] = str(html)
     else:
-        from slicerplug.decompose.pipeline import Params, decompose as run_decompose
-        from slicerplug.input.shape import load_shape
+        import tempfile
 
-        decomp = run_decompose(load_shape(model), Params())
-        best = decomp.best
-        saving.update(part_count=int(best.part_count), estimated_saving=round(float(best.saving), 4))
+        with tempfile.TemporaryDirectory(prefix="slicerplug-postprocess-") as tmp:
+            doc = decompose_model(model, Path(tmp) / "parts", options)
+        saving.update(part_count=doc.get("part_count"), estimated_saving=doc.get("estimated_saving"),
+                      source=doc.get("source"))
     return saving, notes
 
 
 def postprocess_gcode(gcode_path: str | os.PathLike, *, model: str | os.PathLike | None = None,
                       decompose: bool = False, report: bool = False, profile=None, env: dict | None = None,
-                      strict: bool = False, profile_args: list[str] = ()) -> PostprocessResult:
+                      strict: bool = False, options=None) -> PostprocessResult:
     """Evaluate ``gcode_path`` and write our cost block into it (see the module docstring).
 
     ``model``: the source model (else :func:`find_model`). The decomposition saving is predicted only
     when support is at least :data:`SUPPORT_SHARE_MIN` of the filament and a model is known;
     ``decompose`` also exports the parts into ``<final stem>.slicerplug-parts/`` beside the final
-    output, ``report`` writes ``<final stem>.slicerplug.html`` there (through ``slicerplug report``, with
-    ``profile_args`` such as ``["--profile", "mk3s"]``). A failing prediction becomes a
+    output, ``report`` writes ``<final stem>.slicerplug.html`` there (the report of ``profile``). The
+    prediction is :func:`slicerplug.app.decompose_model` with ``options`` (an :class:`slicerplug.app.Options`;
+    None: the defaults), as ``slicerplug decompose``. A failing prediction becomes a
     note in the block (and a warning), unless ``strict``, when it raises. Raises
     :class:`costmodel.errors.GcodeError` for input that is not G-code, :class:`OSError` for file errors;
     the file is untouched whenever this raises.
@@ -254,10 +257,10 @@ def postprocess_gcode(gcode_path: str | os.PathLike, *, model: str | os.PathLike
             raise TypeError(f"profile must be a PrinterProfile, got {type(profile).__name__}")
     return _postprocess_impl(path, model=None if model is None else Path(model), decompose=bool(decompose),
                              report=bool(report), profile=profile, env=os.environ if env is None else env,
-                             strict=bool(strict), profile_args=list(profile_args))
+                             strict=bool(strict), options=options)
 
 
-def _postprocess_impl(path: Path, *, model, decompose, report, profile, env, strict, profile_args) -> PostprocessResult:
+def _postprocess_impl(path: Path, *, model, decompose, report, profile, env, strict, options) -> PostprocessResult:
     from costmodel.errors import CostModelError, GcodeError
     from costmodel.gcode import evaluate_gcode
 
@@ -284,7 +287,7 @@ def _postprocess_impl(path: Path, *, model, decompose, report, profile, env, str
         else:
             try:
                 saving, extra = _predict_saving(src_model, path, final, decompose=decompose, report=report,
-                                                profile=profile, profile_args=profile_args, env=env)
+                                                profile=profile, env=env, options=options)
                 notes += extra
             except (SlicerplugError, CostModelError, ValueError, OSError, RuntimeError) as exc:
                 if strict:

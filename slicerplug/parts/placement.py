@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import trimesh
+from costmodel.mesh.cost import rotation_to_z  # the one rotation helper (costmodel is the lower layer)
 
 
 @dataclass(frozen=True)
@@ -22,23 +23,6 @@ class Slot:
     x_mm: float
     y_mm: float
     fits: bool
-
-
-def rotation_to_z(up: np.ndarray) -> np.ndarray:
-    """The smallest rotation (3, 3) taking unit vector ``up`` (3,) to +z."""
-    u = np.asarray(up, dtype=np.float64)
-    u = u / np.linalg.norm(u)
-    z = np.array([0.0, 0.0, 1.0])
-    c = float(u @ z)
-    if c > 1 - 1e-12:
-        return np.eye(3)
-    if c < -1 + 1e-12:
-        return np.diag([1.0, -1.0, -1.0])  # half turn about x
-    axis = np.cross(u, z)
-    s = np.linalg.norm(axis)
-    k = axis / s
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + s * kx + (1 - c) * (kx @ kx)
 
 
 def refine_up(mesh: trimesh.Trimesh, up: np.ndarray, interfaces: list[dict], *, max_angle_deg: float = 10.0,

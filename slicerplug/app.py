@@ -1,0 +1,187 @@
+"""The application core: the one path from a model to ranked, exported parts, used by every surface.
+
+``decompose``, ``batch`` (local and Dask), ``report``, ``postprocess`` and ``verify MODEL`` all call
+:func:`decompose_model` with an :class:`Options`; the command line builds that with
+:func:`add_pipeline_options` / :func:`options_from_args`, so every door has the same defaults.
+
+``decompose_model(INPUT, OUT, options)`` loads and validates the shape, runs the pipeline, writes
+``OUT/summary.json`` (DESIGN.md contract), ``OUT/labels.npz`` (3D), the picture, and for 3D inputs the
+part files and plate (unless ``export=False``), ranked by the cost model (``rank``). Everything is
+written to a temp folder first and moved into ``OUT`` at the end, ``summary.json`` last, so a reader
+never sees half a result.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+from .decompose.pipeline import Decomposition, Method, Params, decompose
+from .fileio import atomic_dir, atomic_write_json
+from .input.shape import Shape, load_shape
+from .progress import Reporter, Silent
+from .result.ranking import RankBy
+
+DEFAULT_RANK = RankBy.SAVING_PER_PART
+
+
+@dataclass(frozen=True)
+class Options:
+    """Everything a surface can choose about a decomposition run (one set of defaults).
+
+    params : the pipeline's options (the paper's n, m, y*, ...; :class:`~slicerplug.decompose.pipeline.Params`)
+    rank : how the cost model orders the alternatives (3D); None keeps the paper's eq. 6 order and skips it
+    profile : printer profile for the cost model and the printable slope (a loaded
+        :class:`costmodel.profiles.PrinterProfile`, a shipped name or a path; None: the default profile)
+    """
+
+    params: Params = field(default_factory=Params)
+    rank: RankBy | None = DEFAULT_RANK
+    connectors: str = "pins"
+    export: bool = True
+    picture: bool = True
+    strict_pyramidal: bool = False
+    profile: object = None
+
+    def __post_init__(self):
+        if self.rank is not None:
+            object.__setattr__(self, "rank", RankBy.parse(self.rank, what="rank"))
+
+    def fingerprint(self) -> dict:
+        """JSON-able identity of the options (batch ``resume`` recomputes models done with other options)."""
+        prof = self.profile if self.profile is None or isinstance(self.profile, str) else getattr(self.profile, "name", None)
+        return {"params": {k: str(v) for k, v in asdict(self.params).items()}, "profile": prof,
+                "rank": None if self.rank is None else self.rank.value, "connectors": self.connectors,
+                "export": self.export, "picture": self.picture, "strict_pyramidal": self.strict_pyramidal}
+
+
+def add_pipeline_options(parser: argparse.ArgumentParser, *, exporting: bool = True) -> None:
+    """The decomposition options every model-taking sub-command shares, with the one set of defaults.
+
+    exporting : also offer ``--no-export`` (commands whose parts are only an output, not an input of what
+        follows: ``decompose``; ``batch``, ``report`` and ``verify`` cost or slice the parts)
+    """
+    d = Params()
+    g = parser.add_argument_group("decomposition")
+    g.add_argument("--samples", type=int, default=d.samples,
+                   help="interior samples n (default 5000 in 2D, 10000 voxels in 3D)")
+    g.add_argument("--directions", type=int, default=d.directions,
+                   help="base directions m (default 36 in 2D, 64 axes in 3D)")
+    g.add_argument("--threshold", type=float, default=d.threshold,
+                   help="pyramidality threshold y* (default: from 0.95 down until a cover exists)")
+    g.add_argument("--max-parts", type=int, default=d.max_parts, help=f"largest part count to consider (default {d.max_parts})")
+    g.add_argument("--overlap", action="store_true", help="overlapping cover (CP-SAT set cover)")
+    g.add_argument("--method", default=d.method.value, help=f"{' or '.join(m.value for m in Method)} "
+                   "(exact: CP-SAT, the default; greedy: the paper's baseline)")
+    g.add_argument("--time-limit", type=float, default=d.time_limit_s, help=f"CP-SAT time limit per solve, s (default {d.time_limit_s:g})")
+    g.add_argument("--seed", type=int, default=d.seed)
+    g.add_argument("--planar-cuts", type=int, default=d.planar_cuts,
+                   help=f"try the N best single planar cuts as alternatives (default {d.planar_cuts}; 0: the paper's covers only)")
+    g.add_argument("--strict-pyramidal", action="store_true",
+                   help="3D: only the paper's strict pyramidality (default: also covers whose parts' overhangs "
+                        "stay within the profile's printable slope)")
+    g.add_argument("--rank", default=DEFAULT_RANK.value,
+                   help="3D: order the alternatives by the cost model: " + ", ".join(r.value for r in RankBy)
+                        + f" (default {DEFAULT_RANK.value}), or none (the paper's order, no cost model)")
+    g.add_argument("--connectors", default="pins", help="pins (default) or none")
+    if exporting:
+        g.add_argument("--no-export", action="store_true", help="3D: do not cut and write part files")
+
+
+def options_from_args(args: argparse.Namespace, *, profile=None, **overrides) -> Options:
+    """:class:`Options` from the arguments :func:`add_pipeline_options` added (``overrides`` win)."""
+    params = Params(samples=args.samples, directions=args.directions, threshold=args.threshold,
+                    max_parts=args.max_parts, method=args.method, overlap=args.overlap,
+                    time_limit_s=args.time_limit, seed=args.seed, planar_cuts=args.planar_cuts)
+    rank = None if str(args.rank).lower() == "none" else args.rank
+    kw = dict(params=params, rank=rank, strict_pyramidal=args.strict_pyramidal, profile=profile,
+              connectors=args.connectors, export=not getattr(args, "no_export", False))
+    kw.update(overrides)
+    return Options(**kw)
+
+
+def decompose_model(source: str | Path | Shape, out_dir: str | Path, options: Options = Options(), *,
+                    progress: Reporter | None = None) -> dict:
+    """Decompose ``source`` (a path, or a loaded :class:`Shape`) into ``out_dir``; returns the summary document.
+
+    3D meshes also get the slope-aware covers with the printable slope of ``options.profile`` unless
+    ``strict_pyramidal`` or ``params.slope_deg`` is set.
+    """
+    progress = progress or Silent()
+    t0 = time.perf_counter()
+    progress.stage("loading")
+    shape = source if isinstance(source, Shape) else load_shape(source)
+    params = slope_params(options.params, shape.dimension, profile=options.profile,
+                          strict_pyramidal=options.strict_pyramidal)
+    decomp = decompose(shape, params, progress=progress)
+    return write_result(decomp, out_dir, params=params, export=options.export, connectors=options.connectors,
+                        profile=options.profile, rank=options.rank, picture=options.picture, progress=progress,
+                        t0=t0)
+
+
+def slope_params(params: Params, dimension: int, *, profile=None, strict_pyramidal: bool = False) -> Params:
+    """``params`` with ``slope_deg`` from the profile's support threshold (3D, unless strict or already set)."""
+    if strict_pyramidal:
+        return replace(params, slope_deg=None)
+    if dimension != 3 or params.slope_deg is not None:
+        return params
+    from costmodel.profiles import PrinterProfile, load_profile
+
+    prof = profile if isinstance(profile, PrinterProfile) else load_profile(profile)
+    return replace(params, slope_deg=float(prof.effective_threshold_deg))
+
+
+def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, export: bool = True,
+                 connectors: str = "pins", profile=None, rank: str | None = None, picture: bool = True,
+                 progress: Reporter | None = None, t0: float | None = None) -> dict:
+    """Write summary.json, labels.npz, picture and (3D) parts of ``decomp`` into ``out_dir``."""
+    from . import render
+    from .result import summary
+
+    progress = progress or Silent()
+    shape: Shape = decomp.shape
+    out_dir = Path(out_dir)
+    if rank and RankBy.parse(rank, what="rank") is not RankBy.PD_SCORE and shape.dimension == 3 and export:
+        from .decompose.alternatives import pareto_alternatives
+
+        kept = pareto_alternatives(decomp)  # only these are worth cutting and costing
+        decomp = replace(decomp, alternatives=kept, best=kept[0])
+    with atomic_dir(out_dir) as tmp:
+        exported, polygons = {}, {}
+        if shape.dimension == 2:
+            for ai, sol in enumerate(decomp.alternatives):
+                polygons[ai] = summary.part_polygons(decomp, sol)
+        elif export:
+            from .parts.export import export_all
+
+            progress.stage("exporting parts")
+            labels = summary.label_grid(decomp, decomp.best)
+            ups = [p.up for p in decomp.best.parts]
+            res = export_all(shape.mesh, labels, decomp.grid.origin, decomp.grid.pitch, ups, tmp,
+                             connectors=connectors, profile=profile, reporter=progress)
+            exported[0] = res.summary()
+        doc = summary.summary_dict(decomp, params=params, exported=exported, polygons=polygons)
+        if shape.dimension == 3:
+            (tmp / "labels.npz").write_bytes(summary.labels_npz_bytes(decomp))
+        if picture:
+            progress.stage("picture")
+            best = decomp.best
+            title = f"{Path(shape.path).name}: {best.part_count} parts, saving {best.saving:.0%}"
+            if shape.dimension == 2:
+                png = render.render_2d(polygons[0], [p.up for p in best.parts], title=title)
+            else:
+                labels = summary.label_grid(decomp, best)
+                png = render.render_3d(labels, decomp.grid.origin, decomp.grid.pitch, title=title)
+            (tmp / "decomposition.png").write_bytes(png)
+            doc["picture"] = "decomposition.png"
+        if rank and shape.dimension == 3 and export:
+            from .result.ranking import rank_summary
+
+            progress.stage("ranking by the cost model")
+            doc = rank_summary(doc, shape.mesh, tmp, profile=profile, rank=rank, connectors=connectors)
+        if t0 is not None:
+            doc["timing_s"]["end_to_end"] = round(time.perf_counter() - t0, 4)
+        atomic_write_json(tmp / "summary.json", doc)
+    progress.close()
+    return doc
