@@ -53,7 +53,7 @@ def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, 
                  connectors: str = "pins", profile=None, rank: str | None = None, picture: bool = True,
                  progress: Reporter | None = None, t0: float | None = None) -> dict:
     """Write summary.json, labels.npz, picture and (3D) parts of ``decomp`` into ``out_dir``."""
-    from . import render, summary
+    from . import summary
 
     progress = progress or Silent()
     shape: Shape = decomp.shape
@@ -80,24 +80,39 @@ def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, 
         doc = summary.summary_dict(decomp, params=params, exported=exported, polygons=polygons)
         if shape.dimension == 3:
             (tmp / "labels.npz").write_bytes(summary.labels_npz_bytes(decomp))
-        if picture:
-            progress.stage("picture")
-            best = decomp.best
-            title = f"{Path(shape.path).name}: {best.part_count} parts, saving {best.saving:.0%}"
-            if shape.dimension == 2:
-                png = render.render_2d(polygons[0], [p.up for p in best.parts], title=title)
-            else:
-                labels = summary.label_grid(decomp, best)
-                png = render.render_3d(labels, decomp.grid.origin, decomp.grid.pitch, title=title)
-            (tmp / "decomposition.png").write_bytes(png)
-            doc["picture"] = "decomposition.png"
         if rank and shape.dimension == 3 and export:
             from .ranking import rank_summary
 
             progress.stage("ranking by the cost model")
             doc = rank_summary(doc, shape.mesh, tmp, profile=profile, rank=rank, connectors=connectors)
+        if picture:  # after ranking: the best's parts and the saving summary.json ends up with
+            progress.stage("picture")
+            (tmp / "decomposition.png").write_bytes(_picture(decomp, doc, polygons, tmp))
+            doc["picture"] = "decomposition.png"
         if t0 is not None:
             doc["timing_s"]["end_to_end"] = round(time.perf_counter() - t0, 4)
         atomic_write_json(tmp / "summary.json", doc)
     progress.close()
     return doc
+
+
+def _picture(decomp: Decomposition, doc: dict, polygons: dict, folder: Path) -> bytes:
+    """decomposition.png of the summary ``doc``'s best: titled with its own ``estimated_saving``."""
+    from .report import picture
+
+    title = (f"{Path(decomp.shape.path).name}: {doc['part_count']} part(s), "
+             f"estimated saving {doc['estimated_saving']:.1%}")
+    if decomp.shape.dimension == 2:
+        return picture.polygon_picture(polygons[0], [p["up"] for p in doc["parts"]], title=title)
+    if any(p.get("file") for p in doc["parts"]):  # a part the cuts left empty has no file
+        import trimesh
+
+        meshes = [trimesh.load(folder / p["file"], force="mesh") if p.get("file") else None for p in doc["parts"]]
+        parts = picture.parts_from_print_frame([(m.vertices, m.faces) if m else None for m in meshes],
+                                               [p.get("to_print_frame") for p in doc["parts"]])
+    else:  # no part files (--no-export): the parts' voxels
+        from .summary import label_grid
+
+        parts = picture.parts_from_labels(label_grid(decomp, decomp.best), decomp.grid.origin, decomp.grid.pitch,
+                                          [p["up"] for p in doc["parts"]])
+    return picture.decomposition_picture(parts, title=title)

@@ -136,21 +136,15 @@ def _part_meshes(dec: dict, folder: Path, mesh, labels_path: Path, profile) -> t
 
 
 def _assembly(meshes: list, frames: list) -> bytes | None:
-    """Picture of the parts put back in the input frame (None if a transform is missing)."""
-    from ..render import PALETTE
-    from .thumbs import assembly_picture
+    """Picture of the parts, exploded and on the plate (None if a transform is missing)."""
+    from .picture import decomposition_picture, part_color, parts_from_print_frame
 
-    items, colors = [], []
-    for i, (m, t) in enumerate(zip(meshes, frames)):
-        if m is None:
-            continue
-        if t is None:
-            return None
-        inv = np.linalg.inv(t)
-        v = np.asarray(m.vertices, dtype=np.float64) @ inv[:3, :3].T + inv[:3, 3]
-        items.append((v, np.asarray(m.faces)))
-        colors.append(PALETTE[i % len(PALETTE)])
-    return assembly_picture(items, colors) if items else None
+    kept = [(i, m, t) for i, (m, t) in enumerate(zip(meshes, frames)) if m is not None]
+    if not kept or any(t is None for _, _, t in kept):
+        return None
+    parts = parts_from_print_frame([(m.vertices, m.faces) for _, m, _ in kept], [t for _, _, t in kept],
+                                   colors=[part_color(i) for i, _, _ in kept])
+    return decomposition_picture(parts, width_px=900, height_px=430)
 
 
 def _sum_layers(costs: list) -> tuple[list, list]:
@@ -208,7 +202,7 @@ def _collect_impl(summary, spath, profile_specs, model, gcode, gcode_parts, n_de
     from costmodel.mesh.cost import estimate
     from costmodel.profiles import load_profile
 
-    from ..render import PALETTE, render_3d
+    from .picture import decomposition_picture, part_color, part_thumbnail, parts_from_labels
     from ..shape import load_shape
     from ..summary import load_labels
 
@@ -243,7 +237,8 @@ def _collect_impl(summary, spath, profile_specs, model, gcode, gcode_parts, n_de
         if picture is None and labels_path.is_file():
             try:
                 labels, origin, pitch = load_labels(labels_path, alternative=dec["alt_index"])
-                picture = render_3d(labels, origin, pitch)
+                pieces = parts_from_labels(labels, origin, pitch, [p["up"] for p in dec["parts"]])
+                picture = decomposition_picture(pieces, width_px=900, height_px=430) if pieces else None
             except KeyError:  # labels.npz without this alternative: no picture
                 picture = None
         if picture is not None:
@@ -267,13 +262,11 @@ def _collect_impl(summary, spath, profile_specs, model, gcode, gcode_parts, n_de
                     "support_volume_mm3", "filament_mm", "mass_g", "cost", "time_s")}),
                 "layer_z_mm": z, "layer_support_volume_mm3": sup}
         if thumbnails:
-            from .thumbs import part_thumbnail
-
             for pi, m in enumerate(parts):
                 if m is not None:
                     progress.advance(pi + 1, len(parts), "thumbnails")
                     images[f"thumb_{di}_{pi}"] = part_thumbnail(m.vertices, m.faces,
-                                                                color=PALETTE[pi % len(PALETTE)])
+                                                                color=part_color(pi))
     main = names[0]
     order = sorted(range(len(decs)), key=lambda i: (-(decs[i]["costs"][main]["saving"]["support_volume_mm3"] or 0.0),
                                                     decs[i]["part_count"] or 0, i))

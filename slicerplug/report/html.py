@@ -14,7 +14,7 @@ import math
 
 from costmodel.units import format_duration
 
-from ..render import PALETTE
+from .picture import PALETTE
 from .svgplot import line_plot
 
 CSS = """
