@@ -23,7 +23,7 @@ import trimesh
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from slicerplug import synthetic  # noqa: E402
+from slicerplug.testing import synthetic  # noqa: E402
 from slicerplug.app import slope_params, write_result  # noqa: E402
 from slicerplug.decompose.pipeline import Params, decompose  # noqa: E402
 from slicerplug.input.shape import shape_from_mesh, shape_from_polygon  # noqa: E402
