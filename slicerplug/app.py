@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from .decompose.pipeline import Decomposition, Method, Params, decompose
-from .fileio import atomic_dir, atomic_write_json
+from .fileio import atomic_dir
 from .input.shape import Shape, load_shape
 from .progress import Reporter, Silent
 from .result.ranking import RankBy
@@ -135,67 +135,83 @@ def slope_params(params: Params, dimension: int, *, profile=None, strict_pyramid
 def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, export: bool = True,
                  connectors: str = "pins", profile=None, rank: str | None = None, picture: bool = True,
                  progress: Reporter | None = None, t0: float | None = None) -> dict:
-    """Write summary.json, labels.npz, picture and (3D) parts of ``decomp`` into ``out_dir``."""
-    from .result import summary
+    """Rank ``decomp``'s alternatives (3D, cost model), export the best once, draw the picture, and write
+    summary.json + labels.npz into ``out_dir``; returns the summary document.
+
+    Steps: typed :class:`~slicerplug.result.model.Result` from the run -> (3D, ``rank``) ordered by the cost
+    model in memory -> (3D, ``export``) the best's parts cut, placed and written -> picture -> the files.
+    """
+    from .result.files import write_result as write_files
+    from .result.summary import part_polygons, result_from_decomposition
 
     progress = progress or Silent()
     shape: Shape = decomp.shape
     out_dir = Path(out_dir)
-    if rank and RankBy.parse(rank, what="rank") is not RankBy.PD_SCORE and shape.dimension == 3 and export:
+    ranked = bool(rank) and shape.dimension == 3 and export
+    if ranked and RankBy.parse(rank, what="rank") is not RankBy.PD_SCORE:
         from .decompose.alternatives import pareto_alternatives
 
         kept = pareto_alternatives(decomp)  # only these are worth cutting and costing
         decomp = replace(decomp, alternatives=kept, best=kept[0])
+    polygons = ({ai: part_polygons(decomp, sol) for ai, sol in enumerate(decomp.alternatives)}
+                if shape.dimension == 2 else None)
+    result = result_from_decomposition(decomp, params=params, polygons=polygons)
     with atomic_dir(out_dir) as tmp:
-        exported, polygons = {}, {}
-        if shape.dimension == 2:
-            for ai, sol in enumerate(decomp.alternatives):
-                polygons[ai] = summary.part_polygons(decomp, sol)
-        elif export:
-            from .parts.export import export_all
-
-            progress.stage("exporting parts")
-            labels = summary.label_grid(decomp, decomp.best)
-            ups = [p.up for p in decomp.best.parts]
-            res = export_all(shape.mesh, labels, decomp.grid.origin, decomp.grid.pitch, ups, tmp,
-                             connectors=connectors, profile=profile, reporter=progress)
-            exported[0] = res.summary()
-        doc = summary.summary_dict(decomp, params=params, exported=exported, polygons=polygons)
-        if shape.dimension == 3:
-            (tmp / "labels.npz").write_bytes(summary.labels_npz_bytes(decomp))
-        if rank and shape.dimension == 3 and export:
-            from .result.ranking import rank_summary
+        if ranked:
+            from .result.ranking import rank_result
 
             progress.stage("ranking by the cost model")
-            doc = rank_summary(doc, shape.mesh, tmp, profile=profile, rank=rank, connectors=connectors)
+            result = rank_result(result, shape.mesh, profile=profile, rank=rank)
+        if shape.dimension == 3 and export:
+            progress.stage("exporting parts")
+            _export_best(result, shape.mesh, tmp, connectors=connectors, profile=profile, progress=progress)
         if picture:  # after ranking: the best's parts and the saving summary.json ends up with
             progress.stage("picture")
-            (tmp / "decomposition.png").write_bytes(_picture(decomp, doc, polygons, tmp))
-            doc["picture"] = "decomposition.png"
+            (tmp / "decomposition.png").write_bytes(_picture(result, decomp, tmp))
+            result.picture = "decomposition.png"
         if t0 is not None:
-            doc["timing_s"]["end_to_end"] = round(time.perf_counter() - t0, 4)
-        atomic_write_json(tmp / "summary.json", doc)
+            result.timing_s["end_to_end"] = round(time.perf_counter() - t0, 4)
+        doc = write_files(result, tmp)
     progress.close()
     return doc
 
 
-def _picture(decomp: Decomposition, doc: dict, polygons: dict, folder: Path) -> bytes:
-    """decomposition.png of the summary ``doc``'s best: titled with its own ``estimated_saving``."""
+def _export_best(result, mesh, folder: Path, *, connectors: str, profile, progress) -> None:
+    """Cut, place and write the best alternative's parts into ``folder``; their export fields go into it."""
+    from .parts.export import export_all
+
+    best = result.best
+    res = export_all(mesh, best.labels, result.origin, result.pitch, best.ups, folder, connectors=connectors,
+                     profile=profile, reporter=progress)
+    summ = res.summary()
+    # exported parts are named part_NN.stl after their index + 1; a part the cuts left empty is missing
+    # from the export and keeps "file": None
+    by_id = {int(ep["file"][5:7]): ep for ep in summ["parts"] if ep.get("file")}
+    for part in best.parts:
+        ep = by_id.get(part.id)
+        part.export = {k: v for k, v in ep.items() if k != "index"} if ep else {"file": None}
+    best.export = {k: v for k, v in summ.items() if k != "parts"}
+
+
+def _picture(result, decomp: Decomposition, folder: Path) -> bytes:
+    """decomposition.png of the result's best: titled with its own ``estimated_saving``."""
     from .report import picture
 
-    title = (f"{Path(decomp.shape.path).name}: {doc['part_count']} part(s), "
-             f"estimated saving {doc['estimated_saving']:.1%}")
-    if decomp.shape.dimension == 2:
-        return picture.polygon_picture(polygons[0], [p["up"] for p in doc["parts"]], title=title)
-    if any(p.get("file") for p in doc["parts"]):  # a part the cuts left empty has no file
+    best = result.best
+    title = (f"{Path(result.input).name}: {best.part_count} part(s), "
+             f"estimated saving {best.estimated_saving:.1%}")
+    if result.dimension == 2:
+        import shapely
+
+        polys = [shapely.from_wkt(p.polygon_wkt) for p in best.parts]
+        return picture.polygon_picture(polys, [p.up for p in best.parts], title=title)
+    if any(p.export.get("file") for p in best.parts):  # a part the cuts left empty has no file
         import trimesh
 
-        meshes = [trimesh.load(folder / p["file"], force="mesh") if p.get("file") else None for p in doc["parts"]]
+        meshes = [trimesh.load(folder / p.export["file"], force="mesh") if p.export.get("file") else None
+                  for p in best.parts]
         parts = picture.parts_from_print_frame([(m.vertices, m.faces) if m else None for m in meshes],
-                                               [p.get("to_print_frame") for p in doc["parts"]])
+                                               [p.export.get("to_print_frame") for p in best.parts])
     else:  # no part files (--no-export): the parts' voxels
-        from .result.summary import label_grid
-
-        parts = picture.parts_from_labels(label_grid(decomp, decomp.best), decomp.grid.origin, decomp.grid.pitch,
-                                          [p["up"] for p in doc["parts"]])
+        parts = picture.parts_from_labels(best.labels, result.origin, result.pitch, [p.up for p in best.parts])
     return picture.decomposition_picture(parts, title=title)

@@ -75,6 +75,16 @@ def test_every_door_gives_the_same_answer(doors):
         assert _key(doc) == reference, door
 
 
+def test_the_best_is_exported_once_and_only_it(doors, tmp_path_factory):
+    """Ranking orders the alternatives in memory; the folder holds the best's files and nothing stale."""
+    doc = doors["decompose"]
+    folder = Path(doc["input"]).parent.parent / "decompose"
+    files = sorted(p.name for p in folder.glob("part_*.stl"))
+    assert files == sorted(p["file"] for p in doc["parts"] if p.get("file"))
+    assert all("file" not in p for a in doc["alternatives"] for p in a["parts"])
+    assert {"cost", "saving_per_part"} <= set(doc) and all("cost" in a for a in doc["alternatives"])
+
+
 def test_verify_door_ran_with_a_real_slicer(doors):
     if "verify" not in doors:
         pytest.skip("PrusaSlicer is not installed (prusa-slicer not on PATH)")

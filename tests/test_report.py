@@ -242,7 +242,7 @@ def test_cli_writes_report_and_errors_cleanly(result, tmp_path, capsys):
     assert "slicerplug: error:" in err and "summary.json" in err
     assert not (tmp_path / "x.html").exists()
     bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({"parts": [], "dimension": 2}))
+    bad.write_text(json.dumps({"schema": "slicerplug.decomposition/1", "parts": [], "dimension": 2}))
     assert main(["report", str(bad), "-o", str(tmp_path / "y.html"), "--quiet"]) == 2
     assert "not 3D" in capsys.readouterr().err
 

@@ -9,17 +9,10 @@ level is the chosen alternative.
 from __future__ import annotations
 
 import argparse
-import io
-import json
 from pathlib import Path
-
-import numpy as np
 
 from ..errors import InputError
 from ._common import add_profile_option, add_quiet_option
-
-_ALT_KEYS = ("part_count", "estimated_saving", "deficit_saving", "pd_score", "k", "pym_threshold", "status",
-             "parts", "cost", "saving_per_part")
 
 
 def register(sub) -> None:
@@ -38,36 +31,39 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..fileio import atomic_dir
     from ..parts.export import ConnectorKind, export_all
-    from ..fileio import atomic_dir, atomic_write_bytes, atomic_write_json
     from ..progress import reporter
+    from ..result.files import read_labels, read_result, read_summary, write_result
 
     summary_path = Path(args.summary)
-    doc = _read_summary(summary_path)
+    doc, summary_path = read_summary(summary_path, dimension=3, why="only 3D decompositions have parts to export")
     kind = ConnectorKind.parse(args.connectors, what="connectors")
     alt_key = str(args.alternative).strip().lower()
-    alts = doc.get("alternatives") or []
+    n_alts = len(doc.get("alternatives") or [])
     if alt_key == "best":
-        entry, array_key, tag = {k: doc[k] for k in _ALT_KEYS if k in doc}, "labels", "best"
+        index, tag = None, "best"
     else:
         try:
-            k = int(alt_key)
+            index = int(alt_key)
         except ValueError:
             raise ValueError(f"--alternative must be an integer or 'best', got {args.alternative!r}") from None
-        if not 0 <= k < len(alts):
-            raise InputError(summary_path, f"has {len(alts)} alternative(s); --alternative {k} does not exist"
-                             + (f" (valid: 0..{len(alts) - 1} or best)" if alts else " (use --alternative best)"))
-        entry, array_key, tag = dict(alts[k]), f"labels_alt_{k}", f"alternative_{k}"
+        if not 0 <= index < n_alts:
+            raise InputError(summary_path, f"has {n_alts} alternative(s); --alternative {index} does not exist"
+                             + (f" (valid: 0..{n_alts - 1} or best)" if n_alts else " (use --alternative best)"))
+        tag = f"alternative_{index}"
     labels_path = summary_path.parent / "labels.npz"
-    labels, origin, pitch, arrays = _read_labels(labels_path, array_key)
-    parts = entry.get("parts") or []
+    labels, origin, pitch = read_labels(labels_path, alternative=index)
+    result = read_result(summary_path)
+    chosen = result.alternatives[0 if index is None else index + 1]
+    chosen.labels = labels
     try:
-        ups = np.array([p["up"] for p in parts], dtype=np.float64).reshape(-1, 3)
-    except (KeyError, TypeError, ValueError):
+        ups = chosen.ups.reshape(-1, 3)
+    except (TypeError, ValueError):
         raise InputError(summary_path, f"{tag}: every part needs an 'up' vector") from None
     if len(ups) < int(labels.max()) + 1:
-        raise InputError(summary_path, f"{tag} lists {len(ups)} parts but {labels_path.name} {array_key} uses "
-                                       f"{int(labels.max()) + 1}")
+        raise InputError(summary_path, f"{tag} lists {len(ups)} parts but {labels_path.name} "
+                                       f"{'labels' if index is None else f'labels_alt_{index}'} uses {int(labels.max()) + 1}")
     mesh = _read_input_mesh(doc, summary_path)
     profile = None
     if args.profile or args.set:
@@ -78,19 +74,14 @@ def run(args: argparse.Namespace) -> int:
     rep = reporter(quiet=args.quiet)
     with atomic_dir(out) as tmp:
         res = export_all(mesh, labels, origin, pitch, ups, tmp, connectors=kind.value, profile=profile, reporter=rep)
-        new = dict(doc)
-        for key in _ALT_KEYS:
-            new.pop(key, None)
-        new.update(entry)
         summ = res.summary()
-        new["parts"] = [{**pd, **ep} for pd, ep in zip(parts, summ["parts"])]
-        new["export"] = {key: v for key, v in summ.items() if key != "parts"}
-        new["exported_from"] = {"summary": str(summary_path), "alternative": tag}
-        new["alternatives"] = []
-        buf = io.BytesIO()
-        np.savez_compressed(buf, labels=labels, origin=origin, pitch=np.float64(pitch))
-        atomic_write_bytes(tmp / "labels.npz", buf.getvalue())
-        atomic_write_json(tmp / "summary.json", new)
+        for part, ep in zip(chosen.parts, summ["parts"]):
+            part.export = {k: v for k, v in ep.items() if k != "index"}
+        chosen.export = {k: v for k, v in summ.items() if k != "parts"}
+        result.alternatives = [chosen]
+        result.origin, result.pitch, result.picture = origin, pitch, None
+        result.extra["exported_from"] = {"summary": str(summary_path), "alternative": tag}
+        write_result(result, tmp)
     rep.close()
     if not args.quiet:
         files = ", ".join([p.file for p in res.parts] + [p.file for p in res.pins] + res.plates)
@@ -98,42 +89,6 @@ def run(args: argparse.Namespace) -> int:
         for w in res.warnings:
             print(f"  warning: {w}")
     return 0
-
-
-def _read_summary(path: Path) -> dict:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(path, "file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(path, f"cannot be read ({exc})") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(path, f"is not JSON ({exc.msg} at line {exc.lineno})") from None
-    if not isinstance(doc, dict) or not str(doc.get("schema", "")).startswith("slicerplug.decomposition/"):
-        raise InputError(path, "is not a slicerplug summary.json (no 'schema': 'slicerplug.decomposition/...')")
-    if doc.get("dimension") != 3:
-        raise InputError(path, "is a 2D decomposition; only 3D decompositions have parts to export")
-    return doc
-
-
-def _read_labels(path: Path, key: str):
-    if not path.exists():
-        raise InputError(path, "file not found (it is written by `slicerplug decompose` next to summary.json)")
-    try:
-        with np.load(path) as z:
-            arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as exc:
-        raise InputError(path, f"cannot be read as .npz ({exc})") from None
-    missing = [k for k in (key, "origin", "pitch") if k not in arrays]
-    if missing:
-        have = sorted(k for k in arrays if k.startswith("labels"))
-        raise InputError(path, f"has no {', '.join(missing)} (arrays: {', '.join(have) or 'none'})")
-    labels = arrays[key]
-    if labels.ndim != 3 or not np.issubdtype(labels.dtype, np.integer) or labels.max(initial=-1) < 0:
-        raise InputError(path, f"{key} is not a 3D label grid with labelled voxels")
-    return labels, np.asarray(arrays["origin"], dtype=np.float64), float(arrays["pitch"]), arrays
 
 
 def _read_input_mesh(doc: dict, summary_path: Path):

@@ -5,7 +5,6 @@ import argparse
 from pathlib import Path
 
 from ..app import add_pipeline_options
-from ..app import add_pipeline_options
 from ._common import add_profile_option, add_quiet_option
 
 

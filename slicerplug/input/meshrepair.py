@@ -21,6 +21,7 @@ import trimesh.grouping
 
 from ..errors import InputError
 from ..geometry import manifold as mf
+from ..geometry.measure import shell_volumes, signed_volume
 
 __all__ = ["mesh_to_volume", "HOLE_PERIMETER_FRACTION"]
 
@@ -112,8 +113,7 @@ def _impl(vertices, faces, *, name, repair):
 
 def _signed_volume(mesh) -> float:
     """Enclosed volume (divergence theorem); cheaper than trimesh's full mass properties."""
-    tri = np.asarray(mesh.triangles, dtype=np.float64)
-    return float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0)
+    return signed_volume(mesh.triangles)
 
 
 def _removable_faces(faces):
@@ -277,8 +277,7 @@ def _components(mesh):
     labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=len(mesh.faces))
     k = int(labels.max()) + 1
     tri = np.asarray(mesh.triangles, dtype=np.float64)
-    vol = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])) / 6.0
-    volumes = np.bincount(labels, weights=vol, minlength=k)
+    volumes = shell_volumes(tri, labels, k)
     lo = np.full((k, 3), np.inf)
     hi = np.full((k, 3), -np.inf)
     np.minimum.at(lo, labels, tri.min(axis=1))

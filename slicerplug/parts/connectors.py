@@ -122,7 +122,7 @@ def _pin_spots(contact, frame: np.ndarray, options: PinOptions):
     """Pin centres (input frame) on an interface's contact region and the pin diameter; ([], 0) if none fits.
 
     contact : shapely geometry in the plane coordinates of ``frame`` (rows e1, e2, origin; see
-        :func:`slicerplug.parts.cutting.plane_frame`)
+        :func:`slicerplug.parts.interfaces.plane_frame`)
     """
     e1, e2, origin = frame
     region = contact.buffer(0)

@@ -12,10 +12,9 @@ with a status code).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
-import shapely
 import trimesh
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
@@ -25,7 +24,9 @@ from ..geometry.containment import points_inside
 from ..errors import ExportError
 from ..geometry import manifold as mf
 from ..geometry.manifold import Manifold, checked
+from ..geometry.measure import shell_volumes
 from .snapping import FaceSnapper
+from .interfaces import measure_interfaces
 from .patches import Patch, Voxels, _auxiliary_plane, _fragment_plane, interface_patches, labelled_voxels
 
 __all__ = ["CutResult", "Patch", "Voxels", "checked", "cut_along_labels", "interface_patches", "labelled_voxels",
@@ -68,9 +69,7 @@ def to_trimesh(man: Manifold, *, drop_below_mm3: float = 0.0) -> trimesh.Trimesh
         return trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), process=False)
     ncomp, comp = _face_components(faces, len(verts))
     if ncomp > 1:
-        tri = verts[faces]
-        vol6 = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2]))
-        comp_vol = np.bincount(comp, weights=vol6, minlength=ncomp) / 6.0
+        comp_vol = shell_volumes(verts[faces], comp, ncomp)
         keep = np.abs(comp_vol) > drop_below_mm3
         faces = faces[keep[comp]]
     out = trimesh.Trimesh(verts, faces, process=False)
@@ -92,9 +91,7 @@ def components(man: Manifold, *, drop_below_mm3: float = 0.0) -> list[Manifold]:
     ncomp, comp = _face_components(faces, len(verts))
     if ncomp == 1:
         return [man]
-    tri = verts[faces]
-    vol6 = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2]))
-    comp_vol = np.bincount(comp, weights=vol6, minlength=ncomp) / 6.0
+    comp_vol = shell_volumes(verts[faces], comp, ncomp)
     real = int(np.count_nonzero(np.abs(comp_vol) > drop_below_mm3))
     if real <= 1:
         return [man] if real == 1 else []
@@ -136,105 +133,158 @@ def cut_along_labels(mesh: trimesh.Trimesh, labels: np.ndarray, origin: np.ndarr
         that a part is not swallowed by its neighbour
     returns : ``CutResult`` with k manifolds (input frame; an empty manifold for a label that got no
         fragment)
+
+    Steps: the input as one solid (overlapping shells merged) -> fragments split by patch planes
+    while they hold several labels (:class:`_Cutter`) -> each label's fragments united -> interfaces
+    made planar and measured.
     """
-    solid = to_manifold(mesh)
     vox = labelled_voxels(labels, origin, pitch)
     if vox.k == 0:
         raise ExportError("the label grid has no labelled voxel")
+    solid = to_manifold(mesh)
+    sliver = 1e-9 * solid.volume()
     patches = interface_patches(labels, origin, pitch, ups=ups)
-    snap = FaceSnapper(mesh.vertices, mesh.faces, reach_mm=pitch, min_area_mm2=4.0 * pitch**2)
-    tree = cKDTree(vox.centres)
-    total_vol = solid.volume()
-    sliver = 1e-9 * total_vol
-    comps = components(checked(solid, "input"))
-    if len(comps) > 1:
-        # overlapping shells (common in downloaded models) would give overlapping parts: merge them
-        solid = mf.union(comps, step="union of the input's shells")
-        comps = components(solid)
-    queue = [(comp, None, frozenset()) for comp in comps]
-    used_any: set[int] = set()
-    planes_used: list[tuple[np.ndarray, float]] = []
-    patch_plane: dict[int, tuple[np.ndarray, float]] = {}
-    shared = np.bincount([p.plane_id for p in patches], minlength=len(patches))
-    frags, frag_label = [], []
-    n_split = n_aux = 0
-    while queue:
-        frag, vidx, used = queue.pop()
-        if vidx is None:
-            vidx = _voxels_in(frag, vox, np.arange(len(vox.label)))
-        lab = vox.label[vidx]
-        counts = np.bincount(lab, minlength=vox.k)
-        total = int(counts.sum())
-        if total == 0:
-            frags.append(frag)
-            frag_label.append(_nearest_label(frag, vox, tree))
-            continue
-        present = counts >= max(min_voxels, min_share * total)
-        best = -1
-        if present.sum() > 1:
-            inside = np.zeros(len(vox.label), dtype=bool)
-            inside[vidx] = True
-            best_score = 0
-            for pi, p in enumerate(patches):
-                if p.plane_id in used or not (present[p.a] and present[p.b]):
-                    continue
-                score = int(np.count_nonzero(inside[p.va] & inside[p.vb]))
-                if score > best_score:
-                    best, best_score = pi, score
-        if best < 0:
-            aux = None
-            if present.sum() > 1 and sum(1 for u in used if u < 0) < max_aux:
-                aux = _auxiliary_plane(patches, vox, vidx, counts, present, ups, min_voxels)
-            if aux is None:
-                frags.append(frag)
-                frag_label.append(int(np.argmax(counts)))
-                continue
-            normal, offset, pa, pb = aux
-            n_aux += 1
-            tag, what = -n_aux, f"auxiliary cut {n_aux} (labels {pa}|{pb})"
-        else:
-            p = patches[best]
-            if not any(patches[u].plane_id == p.plane_id for u in used_any):
-                used_any.add(best)
-            if shared[p.plane_id] > 1:  # a plane shared by several patches stays as fitted
-                normal, offset = p.normal, p.offset
-            elif best in patch_plane:  # one plane per patch, whichever fragment it cuts
-                normal, offset = patch_plane[best]
-            else:
-                normal, offset = _fragment_plane(p, vox, vidx, ups)
-                patch_plane[best] = (normal, offset)
-            tag, what = p.plane_id, f"plane cut {n_split + 1} (labels {p.a}|{p.b})"
-        offset = snap.offset(normal, offset)  # onto a flat face of the model within a voxel
-        if best >= 0 and best in patch_plane:
-            patch_plane[best] = (normal, offset)
-        n_split += 1
-        planes_used.append((normal, offset))
-        pos, neg = checked(frag.split_by_plane(tuple(normal), offset), what)
-        side = vox.centres[vidx] @ normal > offset
-        for piece, pv in ((pos, vidx[side]), (neg, vidx[~side])):
-            if piece.is_empty():
-                continue
-            comps = components(piece, drop_below_mm3=sliver)
-            if len(comps) == 1:
-                queue.append((comps[0], pv, used | {tag}))
-            else:
-                for c in comps:
-                    queue.append((c, _voxels_in(c, vox, pv), used | {tag}))
+    cutter = _Cutter(vox=vox, patches=patches, ups=ups, min_voxels=min_voxels, min_share=min_share, max_aux=max_aux,
+                     sliver=sliver, snap=FaceSnapper(mesh.vertices, mesh.faces, reach_mm=pitch, min_area_mm2=4.0 * pitch**2))
+    frags, frag_label = cutter.run(_input_shells(solid))
     manifolds = []
     for label in range(vox.k):
         mine = [f for f, l in zip(frags, frag_label) if l == label]
-        if not mine:
-            manifolds.append(Manifold())
-            continue
-        manifolds.append(mf.union(mine, step=f"union of part {label + 1}") if len(mine) > 1 else mine[0])
-    planes = np.array([[*n, d] for n, d in planes_used]).reshape(-1, 4)
+        manifolds.append(mf.union(mine, step=f"union of part {label + 1}") if mine else Manifold())
+    planes = np.array([[*n, d] for n, d in cutter.planes_used]).reshape(-1, 4)
     if len(planes):
         planes = np.unique(np.round(planes, 12), axis=0)
         manifolds, meshes, faces = _repair_planarity(manifolds, planes, vox, pitch=pitch, sliver=sliver)
     else:
         meshes = [to_trimesh(m, drop_below_mm3=sliver) if not m.is_empty() else _empty() for m in manifolds]
         faces = [[] for _ in meshes]
-    return CutResult(manifolds, patches, sorted(used_any), len(frags), frag_label, planes, meshes, faces)
+    return CutResult(manifolds, patches, sorted(cutter.used_any), len(frags), frag_label, planes, meshes, faces)
+
+
+def _input_shells(solid: Manifold) -> list[Manifold]:
+    """The input's connected solids; overlapping shells (common in downloaded models) would give
+    overlapping parts, so several are united first."""
+    comps = components(checked(solid, "input"))
+    if len(comps) > 1:
+        comps = components(mf.union(comps, step="union of the input's shells"))
+    return comps
+
+
+@dataclass
+class _Fragment:
+    """A piece of the input still to be assigned: its solid, the labelled voxels inside it (None: not
+    yet found) and the cut planes already used on its way (patch plane ids; auxiliary cuts negative)."""
+
+    solid: Manifold
+    voxels: np.ndarray | None
+    used: frozenset
+
+
+@dataclass
+class _Cutter:
+    """One run of the fragment splitting of :func:`cut_along_labels` and what it has used so far."""
+
+    vox: Voxels
+    patches: list
+    ups: np.ndarray | None
+    min_voxels: int
+    min_share: float
+    max_aux: int
+    sliver: float
+    snap: FaceSnapper
+    used_any: set = field(default_factory=set)
+    planes_used: list = field(default_factory=list)  # (normal, offset) of every cut made
+    patch_plane: dict = field(default_factory=dict)  # patch index -> its one plane, whichever fragment it cuts
+    n_split: int = 0
+    n_aux: int = 0
+
+    def __post_init__(self):
+        self.tree = cKDTree(self.vox.centres)
+        self.shared = np.bincount([p.plane_id for p in self.patches], minlength=len(self.patches))
+
+    def run(self, solids: list[Manifold]) -> tuple[list[Manifold], list[int]]:
+        """Split until every fragment holds one label; returns the fragments and their labels."""
+        queue = [_Fragment(s, None, frozenset()) for s in solids]
+        frags, frag_label = [], []
+        while queue:
+            frag = queue.pop()
+            vidx = frag.voxels if frag.voxels is not None else _voxels_in(frag.solid, self.vox,
+                                                                           np.arange(len(self.vox.label)))
+            counts = np.bincount(self.vox.label[vidx], minlength=self.vox.k)
+            total = int(counts.sum())
+            if total == 0:
+                frags.append(frag.solid)
+                frag_label.append(_nearest_label(frag.solid, self.vox, self.tree))
+                continue
+            present = counts >= max(self.min_voxels, self.min_share * total)
+            cut = self._next_cut(vidx, counts, present, frag.used)
+            if cut is None:
+                frags.append(frag.solid)
+                frag_label.append(int(np.argmax(counts)))
+                continue
+            queue.extend(self._split(frag, vidx, *cut))
+        return frags, frag_label
+
+    def _best_patch(self, vidx: np.ndarray, present: np.ndarray, used: frozenset) -> int:
+        """The unused patch between two present labels with the most voxel pairs inside; -1 if none."""
+        if present.sum() <= 1:
+            return -1
+        inside = np.zeros(len(self.vox.label), dtype=bool)
+        inside[vidx] = True
+        best, best_score = -1, 0
+        for pi, p in enumerate(self.patches):
+            if p.plane_id in used or not (present[p.a] and present[p.b]):
+                continue
+            score = int(np.count_nonzero(inside[p.va] & inside[p.vb]))
+            if score > best_score:
+                best, best_score = pi, score
+        return best
+
+    def _next_cut(self, vidx, counts, present, used):
+        """(normal, offset, tag, what) of the plane that splits this fragment next, or None."""
+        best = self._best_patch(vidx, present, used)
+        if best < 0:
+            aux = None
+            if present.sum() > 1 and sum(1 for u in used if u < 0) < self.max_aux:
+                aux = _auxiliary_plane(self.patches, self.vox, vidx, counts, present, self.ups, self.min_voxels)
+            if aux is None:
+                return None
+            normal, offset, pa, pb = aux
+            self.n_aux += 1
+            tag, what = -self.n_aux, f"auxiliary cut {self.n_aux} (labels {pa}|{pb})"
+        else:
+            p = self.patches[best]
+            if not any(self.patches[u].plane_id == p.plane_id for u in self.used_any):
+                self.used_any.add(best)
+            if self.shared[p.plane_id] > 1:  # a plane shared by several patches stays as fitted
+                normal, offset = p.normal, p.offset
+            elif best in self.patch_plane:  # one plane per patch, whichever fragment it cuts
+                normal, offset = self.patch_plane[best]
+            else:
+                normal, offset = _fragment_plane(p, self.vox, vidx, self.ups)
+                self.patch_plane[best] = (normal, offset)
+            tag, what = p.plane_id, f"plane cut {self.n_split + 1} (labels {p.a}|{p.b})"
+        offset = self.snap.offset(normal, offset)  # onto a flat face of the model within a voxel
+        if best >= 0 and best in self.patch_plane:
+            self.patch_plane[best] = (normal, offset)
+        return normal, offset, tag, what
+
+    def _split(self, frag: _Fragment, vidx, normal, offset, tag, what) -> list[_Fragment]:
+        """The fragment's pieces on both sides of the plane, each with its voxels."""
+        self.n_split += 1
+        self.planes_used.append((normal, offset))
+        pos, neg = checked(frag.solid.split_by_plane(tuple(normal), offset), what)
+        side = self.vox.centres[vidx] @ normal > offset
+        out = []
+        for piece, pv in ((pos, vidx[side]), (neg, vidx[~side])):
+            if piece.is_empty():
+                continue
+            comps = components(piece, drop_below_mm3=self.sliver)
+            if len(comps) == 1:
+                out.append(_Fragment(comps[0], pv, frag.used | {tag}))
+            else:
+                out.extend(_Fragment(c, _voxels_in(c, self.vox, pv), frag.used | {tag}) for c in comps)
+        return out
 
 
 def _badness(meshes, planes, pitch, tol_share=0.01):
@@ -364,109 +414,3 @@ def _nearest_label(frag: Manifold, vox: Voxels, tree: cKDTree) -> int:
         verts = verts[:: len(verts) // 200]
     _, nn = tree.query(verts)
     return int(np.bincount(vox.label[nn], minlength=vox.k).argmax())
-
-
-def measure_interfaces(parts: list[trimesh.Trimesh], planes: np.ndarray, *, tol_mm: float) -> list[list[dict]]:
-    """The flat faces each part shares with each other part, measured as the contact region.
-
-    On each cut plane, the faces of part x lying on it and facing one way are projected into the
-    plane and unioned (shapely); so are part y's faces facing the other way. Their intersection is the
-    contact: x and y touch where it has area. This does not depend on how either side's cut face is
-    triangulated (manifold3d 4 merges coplanar triangles, so the vertices of one side's outline need not
-    appear on the other side).
-
-    parts : k closed meshes in one frame
-    planes : (p, 4) float, rows ``(nx, ny, nz, offset)`` of the cut planes used
-    tol_mm : how far a face's vertices may be from a plane to lie on it
-    returns : per part, a list of ``{other, normal, point, area_mm2, max_dev_mm, faces, plane, contact}``
-        (normal points out of the part; ``point`` is the contact's centroid; ``area_mm2`` the contact
-        area; ``max_dev_mm`` is the largest distance of a vertex of the part's touching faces from their
-        best-fit plane; ``faces`` index the part's faces that touch; ``plane`` is the dominant cut plane;
-        ``contact`` is that plane's contact region as a shapely geometry in the coordinates of
-        :func:`plane_frame` of the plane)
-    """
-    planes = np.asarray(planes, dtype=np.float64).reshape(-1, 4)
-    out: list[list[dict]] = [[] for _ in parts]
-    if len(planes) == 0:
-        return out
-    frames = [plane_frame(pl) for pl in planes]
-    # regions[x][(p, sign)] = (face indices, their 2D triangles as polygons, their union)
-    regions: list[dict] = []
-    for part in parts:
-        mine: dict = {}
-        if len(part.faces):
-            tri = part.vertices[part.faces]
-            dist = np.abs(np.einsum("fvc,pc->fpv", tri, planes[:, :3]) - planes[None, :, 3:4])
-            align = part.face_normals @ planes[:, :3].T
-            on = (dist.max(axis=2) < tol_mm) & (np.abs(align) > 1 - 1e-6)
-            cut = np.flatnonzero(on.any(axis=1))
-            pl = np.argmax(on[cut], axis=1)
-            sg = np.sign(align[cut, pl])
-            for p in np.unique(pl):
-                for sign in (1.0, -1.0):
-                    sel = cut[(pl == p) & (sg == sign)]
-                    if len(sel):
-                        polys = _triangles_2d(tri[sel], frames[p])
-                        mine[(int(p), sign)] = (sel, polys, shapely.union_all(polys))
-        regions.append(mine)
-    scale = max(float(np.ptp(np.concatenate([q.vertices for q in parts if len(q.vertices)]), axis=0).max()), 1e-9)
-    min_area = max(tol_mm * scale, 1e-12 * scale * scale)
-    for x in range(len(parts)):
-        touching: dict[int, list] = {}
-        for (p, sign), (sel, polys, union) in regions[x].items():
-            for y in range(len(parts)):
-                other = regions[y].get((p, -sign)) if y != x else None
-                if other is None:
-                    continue
-                contact = shapely.intersection(union, other[2])
-                if contact.area <= min_area:
-                    continue
-                share = shapely.area(shapely.intersection(polys, contact))
-                touching.setdefault(y, []).append((p, sign, contact, sel[share > min_area * 1e-3]))
-        for y, pieces in sorted(touching.items()):
-            out[x].append(_interface_record(parts[x], y, pieces, frames))
-    return out
-
-
-def plane_frame(plane: np.ndarray) -> np.ndarray:
-    """(3, 3) rows ``(e1, e2, origin)`` spanning a plane ``(nx, ny, nz, offset)``: 3D = origin + u e1 + v e2."""
-    n = np.asarray(plane[:3], dtype=np.float64)
-    basis = _plane_basis(n)
-    return np.vstack([basis, n * float(plane[3])])
-
-
-def _triangles_2d(tri: np.ndarray, frame: np.ndarray) -> np.ndarray:
-    """Shapely polygons of triangles (m, 3, 3) projected into a :func:`plane_frame`."""
-    uv = (tri - frame[2]) @ frame[:2].T
-    return shapely.polygons(np.concatenate([uv, uv[:, :1]], axis=1))
-
-
-def _interface_record(part: trimesh.Trimesh, other: int, pieces: list, frames: list) -> dict:
-    """One interface dict (see :func:`measure_interfaces`) from its per-plane contacts."""
-    areas = np.array([c.area for _, _, c, _ in pieces])
-    cents = []
-    for p, _, contact, _ in pieces:
-        c = np.asarray(contact.centroid.coords[0])
-        cents.append(frames[p][2] + c[0] * frames[p][0] + c[1] * frames[p][1])
-    point = (np.array(cents) * areas[:, None]).sum(axis=0) / areas.sum()
-    faces = np.unique(np.concatenate([f for *_, f in pieces])).astype(np.int64)
-    a = part.area_faces[faces]
-    normal = (part.face_normals[faces] * a[:, None]).sum(axis=0)
-    normal /= np.linalg.norm(normal)
-    verts = part.vertices[np.unique(part.faces[faces])]
-    dev = 0.0
-    if len(verts) >= 3:
-        _, _, vt = np.linalg.svd(verts - verts.mean(axis=0), full_matrices=False)
-        pn = vt[-1] if vt[-1] @ normal >= 0 else -vt[-1]
-        dev = float(np.abs((verts - verts.mean(axis=0)) @ pn).max())
-    main = int(np.argmax(areas))
-    return {"other": int(other), "normal": normal.tolist(), "point": point.tolist(), "area_mm2": float(areas.sum()),
-            "max_dev_mm": dev, "faces": faces, "plane": int(pieces[main][0]), "contact": pieces[main][2],
-            "frame": frames[pieces[main][0]]}
-
-
-def _plane_basis(n: np.ndarray) -> np.ndarray:
-    """(2, 3) orthonormal in-plane axes for unit normal ``n``."""
-    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    e1 /= np.linalg.norm(e1)
-    return np.stack([e1, np.cross(n, e1)])

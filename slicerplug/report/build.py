@@ -73,20 +73,9 @@ def find_model(summary: dict, summary_path: Path, model: str | Path | None) -> P
 
 def read_summary(path: str | Path) -> tuple[dict, Path]:
     """Load ``OUT/summary.json`` (``path`` may be the folder); returns (document, path)."""
-    p = Path(path)
-    if p.is_dir():
-        p = p / "summary.json"
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(p, "file not found") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(p, f"is not valid JSON ({exc.msg}, line {exc.lineno})") from None
-    if not isinstance(doc, dict) or not isinstance(doc.get("parts"), list):
-        raise InputError(p, "is not a slicerplug summary.json (no 'parts' list)")
-    if doc.get("dimension") != 3:
-        raise InputError(p, "the report compares print costs of meshes; this result is not 3D")
-    return doc, p
+    from ..result.files import read_summary as read
+
+    return read(path, dimension=3, why="the report compares print costs of meshes")
 
 
 def read_verify(folder: Path) -> dict | None:
@@ -122,9 +111,9 @@ def _part_meshes(dec: dict, folder: Path, mesh, labels_path: Path, profile) -> t
                   else None for p in dec["parts"]]
         return meshes, frames
     from ..parts.export import export_all
-    from ..result.summary import load_labels
+    from ..result.files import read_labels
 
-    labels, origin, pitch = load_labels(labels_path, alternative=dec["alt_index"])
+    labels, origin, pitch = read_labels(labels_path, alternative=dec["alt_index"])
     ups = np.array([p["up"] for p in dec["parts"]], dtype=np.float64)
     with tempfile.TemporaryDirectory(prefix="slicerplug-report-") as tmp:
         res = export_all(mesh, labels, origin, pitch, ups, Path(tmp), connectors="none", profile=profile,
@@ -204,7 +193,7 @@ def _collect_impl(summary, spath, profile_specs, model, gcode, gcode_parts, n_de
 
     from .picture import decomposition_picture, part_color, part_thumbnail, parts_from_labels
     from ..input.shape import load_shape
-    from ..result.summary import load_labels
+    from ..result.files import read_labels
 
     folder = spath.parent
     profiles = [load_profile(p) for p in profile_specs]
@@ -236,10 +225,10 @@ def _collect_impl(summary, spath, profile_specs, model, gcode, gcode_parts, n_de
         picture = _assembly(parts, frames) if thumbnails else None
         if picture is None and labels_path.is_file():
             try:
-                labels, origin, pitch = load_labels(labels_path, alternative=dec["alt_index"])
+                labels, origin, pitch = read_labels(labels_path, alternative=dec["alt_index"])
                 pieces = parts_from_labels(labels, origin, pitch, [p["up"] for p in dec["parts"]])
                 picture = decomposition_picture(pieces, width_px=900, height_px=430) if pieces else None
-            except KeyError:  # labels.npz without this alternative: no picture
+            except InputError:  # labels.npz without this alternative: no picture
                 picture = None
         if picture is not None:
             images[f"dec_{di}"] = picture

@@ -1,4 +1,4 @@
-"""Rank decomposition alternatives by what they really cost (issue 5, item 4).
+"""Rank decomposition alternatives by what they really cost (the cost model decides, not the voxel deficit).
 
 Each alternative's parts, cut exactly and laid base-down by :mod:`slicerplug.parts.export`, are costed by
 :func:`costmodel.compare` against the whole model in its best orientation: support plastic, total
@@ -10,20 +10,20 @@ filament, time and money per part and in total, and the real saving
 - ``pd_score``: the paper's own eq. 6 score (voxel deficit), no cost model needed for the order.
 
 Ties (e.g. a whole model that needs no support in its best orientation: every saving is 0) go to
-less support plastic (to the mm³), then, in :func:`rank_summary`: for a model that is nearly
+less support plastic (to the mm³), then, in :func:`rank_result`: for a model that is nearly
 pyramidal as a whole (pym >= 0.9) to fewer parts, for a clearly non-pyramidal one to the engine's
 order (the paper's eq. 6). Where the cost model cannot tell two alternatives apart the paper's
 score decides: strictly pyramidal parts print without leaning on the slicer's slope tolerance.
 """
 from __future__ import annotations
 
-import io
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from costmodel.options import Choice
+
+from .model import Alternative, Result
 
 
 class RankBy(Choice):
@@ -122,12 +122,6 @@ def sort_ranked(ranked: list[RankedAlternative], rank: str = "saving_per_part", 
     return sorted(ranked, key=key)
 
 
-_ALT_KEYS = ("part_count", "estimated_saving", "deficit_saving", "pd_score", "k", "pym_threshold", "status", "source",
-             "parts")
-_EXPORT_PART_KEYS = ("file", "to_print_frame", "volume_mm3", "up_source", "interfaces", "connectors", "plate",
-                     "fits_bed")
-
-
 def _solid(part, whole) -> bool:
     """``part`` has a volume and a height: more than a millionth of the whole's volume and extent."""
     if len(part.faces) == 0:
@@ -137,97 +131,53 @@ def _solid(part, whole) -> bool:
         float(np.min(np.ptp(part.vertices, axis=0))) > 1e-6 * size
 
 
-def _surplus_cuts(order: list[int], entries: list[dict], *, keep: int) -> set[int]:
-    """Indices of planar-cut entries ranked below the ``keep`` best planar cuts (``order``: best first)."""
-    cuts = [i for i in order if entries[i].get("source") == "planar_cut"]
+def _surplus_cuts(order: list[int], alts: list[Alternative], *, keep: int) -> set[int]:
+    """Indices of planar-cut alternatives ranked below the ``keep`` best planar cuts (``order``: best first)."""
+    cuts = [i for i in order if alts[i].source == "planar_cut"]
     return set(cuts[keep:])
 
 
-def rank_summary(doc: dict, whole_mesh, out_dir: str | Path, *, profile=None, rank: str = "saving_per_part",
-                 connectors: str = "pins", keep_cuts: int = 2) -> dict:
-    """Cost every alternative of a 3D ``summary.json`` document and put the best one on top.
+def rank_result(result: Result, whole_mesh, *, profile=None, rank: str = "saving_per_part",
+                keep_cuts: int = 2) -> Result:
+    """Cost every alternative of a 3D :class:`Result` and order them best first, in memory.
 
-    ``out_dir`` holds the run's ``labels.npz`` (and the exported files of ``doc``'s current best).
-    Each alternative gets ``cost`` (whole, per part, totals), ``estimated_saving`` becomes the cost
-    model's saving (``deficit_saving`` keeps the paper's eq. 5). When the order changes, the new best
-    is exported into ``out_dir`` (old part/pin/plate files removed) and ``labels.npz`` is rewritten
-    so that ``labels`` is the new best and ``labels_alt_K`` follow ``doc["alternatives"]``. Of the
-    planar-cut alternatives (``source`` ``planar_cut``: several nearby cuts, the cost model picks) only
-    the ``keep_cuts`` best stay in the document.
+    Each alternative's parts are cut exactly (no connectors, nothing written) and costed against the
+    whole model in its best orientation; it gets ``cost`` (whole, per part, totals),
+    ``estimated_saving`` becomes the cost model's saving (``deficit_saving`` keeps the paper's eq. 5).
+    Of the planar-cut alternatives (``source`` ``planar_cut``: several nearby cuts, the cost model
+    picks) only the ``keep_cuts`` best stay; an alternative whose cut leaves a flat or empty sliver
+    as a part is no real alternative (a part of zero height cannot be printed) and is dropped. A
+    one-part best is the whole printed in its best orientation: its up-vector becomes that one.
+    Nothing is exported here: the caller writes the best once.
     """
     from costmodel.profiles import PrinterProfile, load_profile
 
     from ..parts.export import export_all
 
     order = RankBy.parse(rank, what="rank")
-    out_dir = Path(out_dir)
     prof = profile if isinstance(profile, PrinterProfile) else load_profile(profile)
-    with np.load(out_dir / "labels.npz") as z:
-        arrays = {k: z[k] for k in z.files}
-    origin, pitch = arrays["origin"], float(arrays["pitch"])
-    entries = [{k: doc[k] for k in _ALT_KEYS if k in doc}] + [dict(a) for a in doc.get("alternatives", [])]
-    grids = [arrays["labels"]] + [arrays[f"labels_alt_{k}"] for k in range(len(entries) - 1)]
-    alts = []
-    for entry, grid in zip(entries, grids):
-        ups = np.array([p["up"] for p in entry["parts"]], dtype=np.float64)
-        res = export_all(whole_mesh, grid, origin, pitch, ups, None, connectors="none", profile=prof, plate=False)
+    meshes = []
+    for alt in result.alternatives:
+        res = export_all(whole_mesh, alt.labels, result.origin, result.pitch, alt.ups, None, connectors="none",
+                         profile=prof, plate=False)
         by_index = {p.index: p.mesh for p in res.parts}
-        alts.append({"parts": [by_index[i] for i in sorted(by_index)], "pd_score": entry.get("pd_score")})
-    # an alternative whose cut leaves a flat or empty sliver as a part is no real alternative (the
-    # cost model cannot print a part of zero height); it is dropped, not allowed to fail the run
-    costable = [i for i, a in enumerate(alts) if a["parts"] and all(_solid(m, whole_mesh) for m in a["parts"])]
-    ranked = rank_alternatives([alts[i] for i in costable], whole_mesh, prof, rank=order.value,
-                               fewer_parts_first=float(doc.get("whole", {}).get("pyramidality", 1.0)) >= 0.9)
+        meshes.append([by_index[i] for i in sorted(by_index)])
+    costable = [i for i, m in enumerate(meshes) if m and all(_solid(x, whole_mesh) for x in m)]
+    ranked = rank_alternatives([{"parts": meshes[i], "pd_score": result.alternatives[i].pd_score} for i in costable],
+                               whole_mesh, prof, rank=order.value,
+                               fewer_parts_first=float(result.whole.get("pyramidality", 1.0)) >= 0.9)
     for r in ranked:
         r.index = costable[r.index]
-    for r in ranked:
-        e = entries[r.index]
-        e["cost"] = r.to_dict()
-        e.setdefault("deficit_saving", e.get("estimated_saving"))
-        e["estimated_saving"] = round(r.saving, 4)
-        e["saving_per_part"] = round(r.saving_per_part, 4)
-    doc = dict(doc)
-    top = ranked[0].index
-    e = entries[top]
-    whole_first = e["part_count"] == 1  # costed as the whole in its best orientation: print it that way
-    if top != 0 or whole_first:
-        for stale in [*out_dir.glob("part_*.stl"), *out_dir.glob("pin_*.stl"), *out_dir.glob("plate*.3mf")]:
-            stale.unlink()
-        if whole_first:
-            best_up = [round(float(v), 6) for v in ranked[0].comparison.whole.up]
-            e["parts"][0]["up"] = best_up
-        ups = np.array([p["up"] for p in e["parts"]], dtype=np.float64)
-        res = export_all(whole_mesh, grids[top], origin, pitch, ups, out_dir, connectors=connectors, profile=prof)
-        summ = res.summary()
-        for pd, ep in zip(e["parts"], summ["parts"]):
-            pd.update(ep)
-        doc["export"] = {k: v for k, v in summ.items() if k != "parts"}
-        if top != 0:
-            for pd in entries[0]["parts"]:  # the old best's files are gone
-                for k in _EXPORT_PART_KEYS:
-                    pd.pop(k, None)
-        for k in _ALT_KEYS:
-            if k in e:
-                doc[k] = e[k]
-    doc["cost"] = entries[top]["cost"]
-    for k in ("estimated_saving", "deficit_saving", "saving_per_part"):
-        doc[k] = entries[top][k]
-    rest = [r.index for r in ranked[1:]]
-    dropped = _surplus_cuts([r.index for r in ranked], entries, keep=keep_cuts) | (set(range(len(entries)))
-                                                                                   - set(costable))
-    rest = [i for i in rest if i not in dropped]
-    doc["alternatives"] = [entries[i] for i in rest]
-    doc["ranking"] = {"rank": order.value, "order_from_input": [r.index for r in ranked],
+        alt = result.alternatives[r.index]
+        alt.cost = r.to_dict()
+        alt.estimated_saving = round(r.saving, 4)
+        alt.saving_per_part = round(r.saving_per_part, 4)
+    top = result.alternatives[ranked[0].index]
+    if top.part_count == 1:  # costed as the whole in its best orientation: print it that way
+        top.parts[0].up = [round(float(v), 6) for v in ranked[0].comparison.whole.up]
+    dropped = _surplus_cuts([r.index for r in ranked], result.alternatives, keep=keep_cuts)
+    kept = [r.index for r in ranked if r.index not in dropped or r.index == ranked[0].index]
+    result.alternatives = [result.alternatives[i] for i in kept]
+    result.ranking = {"rank": order.value, "order_from_input": [r.index for r in ranked],
                       "whole": ranked[0].comparison.whole.to_dict(layers=False)}
-    if top != 0 or rest != sorted(rest) or dropped:
-        arrays["labels"] = grids[top]
-        for k in [k for k in arrays if k.startswith("labels_alt_")]:
-            del arrays[k]
-        for k, i in enumerate(rest):
-            arrays[f"labels_alt_{k}"] = grids[i]
-        from ..fileio import atomic_write_bytes
-
-        buf = io.BytesIO()
-        np.savez_compressed(buf, **arrays)
-        atomic_write_bytes(out_dir / "labels.npz", buf.getvalue())
-    return doc
+    return result

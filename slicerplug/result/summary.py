@@ -1,14 +1,11 @@
-"""The output contract of ``slicerplug decompose`` (DESIGN.md): ``summary.json`` and ``labels.npz``.
+"""From a pipeline run to a :class:`~slicerplug.result.model.Result`: parts, label grids, 2D part polygons.
 
 2D parts carry ``polygon_wkt`` in the input frame: the input polygon split along one straight line
 per interface between parts (§4.2), each piece given to the part whose samples it holds.
-3D runs write ``labels.npz`` (``labels`` int16 (nx, ny, nz), -1 outside, ``origin``, ``pitch``) and,
-for alternative K, ``labels_alt_K``; mesh part files are added by :mod:`slicerplug.parts.export`.
+3D alternatives carry their label grid (int16 (nx, ny, nz), -1 outside), written to ``labels.npz`` by
+:mod:`slicerplug.result.files`; mesh part files are added by :mod:`slicerplug.parts.export`.
 """
 from __future__ import annotations
-
-import io
-from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -16,8 +13,7 @@ from scipy.spatial import cKDTree
 from ..decompose.blocks import interfaces
 from ..decompose.pipeline import Decomposition, Solution
 from ..parts.snapping import FaceSnapper
-
-SCHEMA = "slicerplug.decomposition/1"
+from .model import Alternative, Part, Result
 
 
 def label_grid(decomp: Decomposition, solution: Solution) -> np.ndarray:
@@ -152,84 +148,40 @@ def _absorb_slivers(polys: list, *, min_area: float) -> list:
     return polys
 
 
-def _part_dict(part, *, dim: int) -> dict:
-    return {"id": part.index + 1, "up": [round(float(v), 6) for v in part.up],
-            "pyramidality": round(float(part.pyramidality), 4), "size": round(float(part.size), 6),
-            "waste": round(float(part.waste), 6)}
+def _part(part, polygon=None) -> Part:
+    p = Part(id=part.index + 1, up=[round(float(v), 6) for v in part.up], pyramidality=round(float(part.pyramidality), 4),
+             size=round(float(part.size), 6), waste=round(float(part.waste), 6))
+    if polygon is not None:
+        p.polygon_wkt, p.size = polygon.wkt, round(float(polygon.area), 6)
+    return p
 
 
-def summary_dict(decomp: Decomposition, *, params, exported: dict | None = None,
-                 polygons: dict[int, list] | None = None) -> dict:
-    """The summary.json document. ``exported``: alternative index -> export summary (3D);
-    ``polygons``: alternative index -> part polygons (2D)."""
+def result_from_decomposition(decomp: Decomposition, *, params, polygons: dict[int, list] | None = None) -> Result:
+    """The :class:`Result` of a pipeline run, alternatives in the engine's (eq. 6) order.
+
+    polygons : alternative index -> part polygons (2D, :func:`part_polygons`); 3D alternatives carry their
+        label grids (:func:`label_grid`) instead
+    """
     dim = decomp.shape.dimension
     alts = []
     for ai, sol in enumerate(decomp.alternatives):
-        parts = [_part_dict(p, dim=dim) for p in sol.parts]
-        if polygons and ai in polygons:
-            for pd, pg in zip(parts, polygons[ai]):
-                pd["polygon_wkt"] = pg.wkt
-                pd["size"] = round(float(pg.area), 6)
-        if exported and ai in exported:
-            # exported parts are named part_NN.stl after their index + 1; a part the cuts left
-            # empty is missing from the export and keeps "file": None
-            by_id = {int(ep["file"][5:7]): ep for ep in exported[ai]["parts"] if ep.get("file")}
-            for pd in parts:
-                ep = by_id.get(pd["id"])
-                pd.update({k: v for k, v in ep.items() if k != "index"} if ep else {"file": None})
-        alts.append({"part_count": sol.part_count, "estimated_saving": round(sol.saving, 4),
-                     "deficit_saving": round(sol.saving, 4), "pd_score": round(sol.pd_score, 4),
-                     "k": sol.k, "pym_threshold": sol.threshold, "status": sol.status, "source": sol.source,
-                     "parts": parts})
-        if exported and ai in exported:
-            alts[-1]["export"] = {k: v for k, v in exported[ai].items() if k != "parts"}
-    best = alts[0]
-    doc = {
-        "schema": SCHEMA,
-        "input": str(decomp.shape.path),
-        "dimension": dim,
-        "method": str(params.method),
-        "overlap": bool(params.overlap),
-        "part_count": best["part_count"],
-        "parts": best["parts"],
-        "estimated_saving": best["estimated_saving"],
-        "deficit_saving": best["deficit_saving"],
-        "pd_score": best["pd_score"],
-        "status": best["status"],
-        "source": best["source"],
-        "pym_threshold": best["pym_threshold"],
-        "whole": {"pyramidality": round(decomp.whole_pyramidality, 4),
-                  "up": [round(float(v), 6) for v in decomp.whole_up] if decomp.whole_up is not None else None,
-                  "waste": round(decomp.whole_waste, 6)},
-        "alternatives": alts[1:],
-        "counts": decomp.counts,
-        "params": {"samples": decomp.counts.get("samples"), "directions": decomp.counts.get("directions"),
-                   "threshold": params.threshold, "max_parts": params.max_parts, "seed": params.seed,
-                   "slope_deg": params.slope_deg, "planar_cuts": params.planar_cuts,
-                   "time_limit_s": params.time_limit_s},
-        "notes": list(getattr(decomp.shape, "notes", [])),
-        "timing_s": decomp.timing_s,
-    }
-    if exported and 0 in exported:
-        doc["export"] = alts[0].get("export", {})
-    return doc
-
-
-def labels_npz_bytes(decomp: Decomposition) -> bytes:
-    """labels.npz content: best solution as ``labels``, alternative K as ``labels_alt_K``."""
-    arrays = {"labels": label_grid(decomp, decomp.best), "origin": decomp.grid.origin,
-              "pitch": np.float64(decomp.grid.pitch)}
-    for k, sol in enumerate(decomp.alternatives[1:]):
-        arrays[f"labels_alt_{k}"] = label_grid(decomp, sol)
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
-    return buf.getvalue()
-
-
-def load_labels(path: str | Path, *, alternative: int | None = None) -> tuple[np.ndarray, np.ndarray, float]:
-    """Read ``labels.npz``: (labels, origin, pitch) of the best or of alternative ``K``."""
-    with np.load(path) as z:
-        key = "labels" if alternative is None else f"labels_alt_{alternative}"
-        if key not in z:
-            raise KeyError(f"{path}: no {key} (alternatives: {sorted(k for k in z if k.startswith('labels'))})")
-        return z[key], z["origin"], float(z["pitch"])
+        pgs = (polygons or {}).get(ai) or [None] * len(sol.parts)
+        alts.append(Alternative(part_count=sol.part_count, deficit_saving=round(sol.saving, 4),
+                                pd_score=round(sol.pd_score, 4), k=sol.k, pym_threshold=sol.threshold,
+                                status=sol.status, source=sol.source,
+                                parts=[_part(p, pg) for p, pg in zip(sol.parts, pgs)],
+                                labels=label_grid(decomp, sol) if dim == 3 else None))
+    return Result(
+        input=str(decomp.shape.path), dimension=dim, method=str(params.method), overlap=bool(params.overlap),
+        alternatives=alts,
+        whole={"pyramidality": round(decomp.whole_pyramidality, 4),
+               "up": [round(float(v), 6) for v in decomp.whole_up] if decomp.whole_up is not None else None,
+               "waste": round(decomp.whole_waste, 6)},
+        counts=decomp.counts,
+        params={"samples": decomp.counts.get("samples"), "directions": decomp.counts.get("directions"),
+                "threshold": params.threshold, "max_parts": params.max_parts, "seed": params.seed,
+                "slope_deg": params.slope_deg, "planar_cuts": params.planar_cuts,
+                "time_limit_s": params.time_limit_s},
+        notes=list(getattr(decomp.shape, "notes", [])), timing_s=decomp.timing_s,
+        origin=np.asarray(decomp.grid.origin, dtype=np.float64) if dim == 3 else None,
+        pitch=float(decomp.grid.pitch) if dim == 3 else None)

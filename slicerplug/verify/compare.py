@@ -21,7 +21,6 @@ reported in its own row; the other rows keep their figures. A part that does not
 """
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import tempfile
@@ -53,18 +52,9 @@ class _Job:
 
 
 def _load_summary(path: Path) -> tuple[Path, dict]:
-    if path.is_dir():
-        path = path / "summary.json"
-    if not path.is_file():
-        raise InputError(path, "file not found")
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(path, f"not a JSON summary ({exc})") from None
-    if not isinstance(doc, dict) or not str(doc.get("schema", "")).startswith("slicerplug.decomposition/"):
-        raise InputError(path, "not a slicerplug decomposition summary (schema slicerplug.decomposition/1)")
-    if doc.get("dimension") != 3:
-        raise InputError(path, "verify needs a 3D decomposition (a mesh); this summary is 2D")
+    from ..result.files import read_summary
+
+    doc, path = read_summary(path, dimension=3, why="verify slices meshes")
     parts = doc.get("parts") or []
     if not any(p.get("file") for p in parts):
         raise InputError(path, "the summary lists no part files (was it written with --no-export?)")

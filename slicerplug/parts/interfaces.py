@@ -1,0 +1,116 @@
+"""Interfaces between cut parts, measured: where two parts touch on a cut plane, how much, which way.
+
+A part's faces on a plane, projected into the plane and unioned, meet the other part's faces facing
+the other way: their intersection is the contact region (shapely), whatever either side's triangulation.
+"""
+from __future__ import annotations
+
+import numpy as np
+import shapely
+import trimesh
+
+
+def measure_interfaces(parts: list[trimesh.Trimesh], planes: np.ndarray, *, tol_mm: float) -> list[list[dict]]:
+    """The flat faces each part shares with each other part, measured as the contact region.
+
+    On each cut plane, the faces of part x lying on it and facing one way are projected into the
+    plane and unioned (shapely); so are part y's faces facing the other way. Their intersection is the
+    contact: x and y touch where it has area. This does not depend on how either side's cut face is
+    triangulated (manifold3d 4 merges coplanar triangles, so the vertices of one side's outline need not
+    appear on the other side).
+
+    parts : k closed meshes in one frame
+    planes : (p, 4) float, rows ``(nx, ny, nz, offset)`` of the cut planes used
+    tol_mm : how far a face's vertices may be from a plane to lie on it
+    returns : per part, a list of ``{other, normal, point, area_mm2, max_dev_mm, faces, plane, contact}``
+        (normal points out of the part; ``point`` is the contact's centroid; ``area_mm2`` the contact
+        area; ``max_dev_mm`` is the largest distance of a vertex of the part's touching faces from their
+        best-fit plane; ``faces`` index the part's faces that touch; ``plane`` is the dominant cut plane;
+        ``contact`` is that plane's contact region as a shapely geometry in the coordinates of
+        :func:`plane_frame` of the plane)
+    """
+    planes = np.asarray(planes, dtype=np.float64).reshape(-1, 4)
+    out: list[list[dict]] = [[] for _ in parts]
+    if len(planes) == 0:
+        return out
+    frames = [plane_frame(pl) for pl in planes]
+    # regions[x][(p, sign)] = (face indices, their 2D triangles as polygons, their union)
+    regions: list[dict] = []
+    for part in parts:
+        mine: dict = {}
+        if len(part.faces):
+            tri = part.vertices[part.faces]
+            dist = np.abs(np.einsum("fvc,pc->fpv", tri, planes[:, :3]) - planes[None, :, 3:4])
+            align = part.face_normals @ planes[:, :3].T
+            on = (dist.max(axis=2) < tol_mm) & (np.abs(align) > 1 - 1e-6)
+            cut = np.flatnonzero(on.any(axis=1))
+            pl = np.argmax(on[cut], axis=1)
+            sg = np.sign(align[cut, pl])
+            for p in np.unique(pl):
+                for sign in (1.0, -1.0):
+                    sel = cut[(pl == p) & (sg == sign)]
+                    if len(sel):
+                        polys = _triangles_2d(tri[sel], frames[p])
+                        mine[(int(p), sign)] = (sel, polys, shapely.union_all(polys))
+        regions.append(mine)
+    scale = max(float(np.ptp(np.concatenate([q.vertices for q in parts if len(q.vertices)]), axis=0).max()), 1e-9)
+    min_area = max(tol_mm * scale, 1e-12 * scale * scale)
+    for x in range(len(parts)):
+        touching: dict[int, list] = {}
+        for (p, sign), (sel, polys, union) in regions[x].items():
+            for y in range(len(parts)):
+                other = regions[y].get((p, -sign)) if y != x else None
+                if other is None:
+                    continue
+                contact = shapely.intersection(union, other[2])
+                if contact.area <= min_area:
+                    continue
+                share = shapely.area(shapely.intersection(polys, contact))
+                touching.setdefault(y, []).append((p, sign, contact, sel[share > min_area * 1e-3]))
+        for y, pieces in sorted(touching.items()):
+            out[x].append(_interface_record(parts[x], y, pieces, frames))
+    return out
+
+
+def plane_frame(plane: np.ndarray) -> np.ndarray:
+    """(3, 3) rows ``(e1, e2, origin)`` spanning a plane ``(nx, ny, nz, offset)``: 3D = origin + u e1 + v e2."""
+    n = np.asarray(plane[:3], dtype=np.float64)
+    basis = _plane_basis(n)
+    return np.vstack([basis, n * float(plane[3])])
+
+
+def _triangles_2d(tri: np.ndarray, frame: np.ndarray) -> np.ndarray:
+    """Shapely polygons of triangles (m, 3, 3) projected into a :func:`plane_frame`."""
+    uv = (tri - frame[2]) @ frame[:2].T
+    return shapely.polygons(np.concatenate([uv, uv[:, :1]], axis=1))
+
+
+def _interface_record(part: trimesh.Trimesh, other: int, pieces: list, frames: list) -> dict:
+    """One interface dict (see :func:`measure_interfaces`) from its per-plane contacts."""
+    areas = np.array([c.area for _, _, c, _ in pieces])
+    cents = []
+    for p, _, contact, _ in pieces:
+        c = np.asarray(contact.centroid.coords[0])
+        cents.append(frames[p][2] + c[0] * frames[p][0] + c[1] * frames[p][1])
+    point = (np.array(cents) * areas[:, None]).sum(axis=0) / areas.sum()
+    faces = np.unique(np.concatenate([f for *_, f in pieces])).astype(np.int64)
+    a = part.area_faces[faces]
+    normal = (part.face_normals[faces] * a[:, None]).sum(axis=0)
+    normal /= np.linalg.norm(normal)
+    verts = part.vertices[np.unique(part.faces[faces])]
+    dev = 0.0
+    if len(verts) >= 3:
+        _, _, vt = np.linalg.svd(verts - verts.mean(axis=0), full_matrices=False)
+        pn = vt[-1] if vt[-1] @ normal >= 0 else -vt[-1]
+        dev = float(np.abs((verts - verts.mean(axis=0)) @ pn).max())
+    main = int(np.argmax(areas))
+    return {"other": int(other), "normal": normal.tolist(), "point": point.tolist(), "area_mm2": float(areas.sum()),
+            "max_dev_mm": dev, "faces": faces, "plane": int(pieces[main][0]), "contact": pieces[main][2],
+            "frame": frames[pieces[main][0]]}
+
+
+def _plane_basis(n: np.ndarray) -> np.ndarray:
+    """(2, 3) orthonormal in-plane axes for unit normal ``n``."""
+    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(n, e1)])
