@@ -23,7 +23,7 @@ from .input.shape import Shape, load_shape
 from .progress import Reporter, Silent
 from .result.ranking import RankBy
 
-DEFAULT_RANK = RankBy.SAVING_PER_PART
+DEFAULT_RANK = RankBy.FEWEST_PARTS
 
 
 @dataclass(frozen=True)

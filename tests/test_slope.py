@@ -182,12 +182,33 @@ def test_ties_in_real_cost_go_to_fewer_parts_or_to_the_papers_order():
 
     # the whole needs no support: every saving is 0 and every support 0.
     tied = [alt(0, 2), alt(1, 3), alt(2, 1)]
-    assert [r.index for r in sort_ranked(tied)] == [2, 0, 1]
-    assert [r.index for r in sort_ranked(tied, fewer_parts_first=False)] == [0, 1, 2]
+    per_part = "saving_per_part"
+    assert [r.index for r in sort_ranked(tied, per_part)] == [2, 0, 1]
+    assert [r.index for r in sort_ranked(tied, per_part, fewer_parts_first=False)] == [0, 1, 2]
     # a real difference always wins over the tie-break
     real = [alt(0, 2, 0.5), alt(1, 2, 0.9), alt(2, 1)]
-    assert [r.index for r in sort_ranked(real, fewer_parts_first=False)] == [1, 0, 2]
-    assert [r.index for r in sort_ranked([alt(0, 2, 0.0, 30.0), alt(1, 2, 0.0, 10.0)])] == [1, 0]
+    assert [r.index for r in sort_ranked(real, per_part, fewer_parts_first=False)] == [1, 0, 2]
+    assert [r.index for r in sort_ranked([alt(0, 2, 0.0, 30.0), alt(1, 2, 0.0, 10.0)], per_part)] == [1, 0]
+    # the default, fewest_parts: when nothing saves anything, the whole (fewest parts) whatever the order
+    assert [r.index for r in sort_ranked(tied, fewer_parts_first=False)] == [2, 0, 1]
+
+
+def test_the_default_answer_is_the_fewest_parts_within_five_points_of_the_best():
+    from slicerplug.result.ranking import RankedAlternative, pareto_front, sort_ranked
+
+    def alt(i, n, saving, support=0.0):
+        return RankedAlternative(index=i, part_count=n, saving=saving, saving_per_part=saving / n, filament_mm=1.0,
+                                 support_filament_mm=0.0, support_volume_mm3=support, mass_g=1.0, cost=1.0,
+                                 time_s=1.0, pd_score=None, comparison=None)
+
+    # coat_hook / spice_bracket: saving per part prefers 2 parts at 68 %, a user wants 3 parts at 100 %
+    alts = [alt(0, 1, 0.0), alt(1, 2, 0.68), alt(2, 3, 1.0), alt(3, 5, 1.0)]
+    assert sort_ranked(alts, "saving_per_part")[0].index == 1
+    assert [r.index for r in sort_ranked(alts)] == [2, 3, 1, 0]
+    # within 5 points the fewer parts win; just outside, the better saving
+    assert sort_ranked([alt(0, 3, 1.0), alt(1, 2, 0.96)])[0].index == 1
+    assert sort_ranked([alt(0, 3, 1.0), alt(1, 2, 0.94)])[0].index == 0
+    assert [r.index for r in pareto_front(alts)] == [0, 1, 2]
 
 
 def test_a_one_part_answer_is_written_in_the_whole_models_best_orientation(tmp_path):

@@ -230,7 +230,9 @@ def test_model_input_decomposes_first(tmp_path, monkeypatch, capsys):
         argv += ["--set", item]
     assert main(argv) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert calls == [(str(model), str(tmp_path / "out"), 300, "saving_per_part")]  # ranked like `decompose`
+    from slicerplug.app import DEFAULT_RANK
+
+    assert calls == [(str(model), str(tmp_path / "out"), 300, DEFAULT_RANK.value)]  # ranked like `decompose`
     assert doc["complete"] and doc["measured_saving"] is None
     assert (tmp_path / "out" / "verify.json").is_file()
 

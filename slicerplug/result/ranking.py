@@ -5,7 +5,9 @@ Each alternative's parts, cut exactly and laid base-down by :mod:`slicerplug.par
 filament, time and money per part and in total, and the real saving
 ``1 - support(parts) / support(whole)``. ``rank`` picks the order:
 
-- ``saving_per_part`` (default): real saving / part count, the paper's eq. 6 with the real saving;
+- ``fewest_parts`` (default): the fewest parts whose real saving is within :data:`SAVING_MARGIN` (5 points)
+  of the best saving found; more parts for less than that is not a trade a user asks for;
+- ``saving_per_part``: real saving / part count, the paper's eq. 6 with the real saving;
 - ``saving``: real saving; ``filament``: least total filament; ``time``: least total print time;
 - ``pd_score``: the paper's own eq. 6 score (voxel deficit), no cost model needed for the order.
 
@@ -26,7 +28,11 @@ from costmodel.options import Choice
 from .model import Alternative, Result
 
 
+SAVING_MARGIN = 0.05  # fewest_parts: savings within this of the best count as "as good"
+
+
 class RankBy(Choice):
+    FEWEST_PARTS = "fewest_parts"
     SAVING_PER_PART = "saving_per_part"
     SAVING = "saving"
     FILAMENT = "filament"
@@ -57,7 +63,7 @@ class RankedAlternative:
         return d
 
 
-def rank_alternatives(alternatives, whole_mesh, profile=None, *, rank: str = "saving_per_part",
+def rank_alternatives(alternatives, whole_mesh, profile=None, *, rank: str = "fewest_parts",
                       fewer_parts_first: bool = True) -> list[RankedAlternative]:
     """Cost every alternative and sort them best first.
 
@@ -104,7 +110,7 @@ def _cost_impl(alternatives, whole_mesh, profile) -> list[RankedAlternative]:
     return out
 
 
-def sort_ranked(ranked: list[RankedAlternative], rank: str = "saving_per_part", *,
+def sort_ranked(ranked: list[RankedAlternative], rank: str = "fewest_parts", *,
                 fewer_parts_first: bool = True) -> list[RankedAlternative]:
     """``ranked`` (already costed) re-sorted by another :class:`RankBy` criterion, best first.
 
@@ -112,6 +118,11 @@ def sort_ranked(ranked: list[RankedAlternative], rank: str = "saving_per_part", 
     """
     order = RankBy.parse(rank, what="rank")
     tie = (lambda r: (r.part_count, r.index)) if fewer_parts_first else (lambda r: (r.index,))
+    if order is RankBy.FEWEST_PARTS:
+        top = max((round(r.saving, 6) for r in ranked), default=0.0)
+        near = lambda r: round(r.saving, 6) >= top - SAVING_MARGIN - 1e-9  # noqa: E731
+        return sorted(ranked, key=lambda r: (0, r.part_count, -round(r.saving, 6), round(r.support_volume_mm3), r.index)
+                      if near(r) else (1, -round(r.saving, 6), round(r.support_volume_mm3), *tie(r)))
     key = {
         RankBy.SAVING_PER_PART: lambda r: (-round(r.saving_per_part, 6), round(r.support_volume_mm3), *tie(r)),
         RankBy.SAVING: lambda r: (-round(r.saving, 6), round(r.support_volume_mm3), *tie(r)),
@@ -137,7 +148,7 @@ def _surplus_cuts(order: list[int], alts: list[Alternative], *, keep: int) -> se
     return set(cuts[keep:])
 
 
-def rank_result(result: Result, whole_mesh, *, profile=None, rank: str = "saving_per_part",
+def rank_result(result: Result, whole_mesh, *, profile=None, rank: str = "fewest_parts",
                 keep_cuts: int = 2) -> Result:
     """Cost every alternative of a 3D :class:`Result` and order them best first, in memory.
 
@@ -172,6 +183,7 @@ def rank_result(result: Result, whole_mesh, *, profile=None, rank: str = "saving
         alt.cost = r.to_dict()
         alt.estimated_saving = round(r.saving, 4)
         alt.saving_per_part = round(r.saving_per_part, 4)
+    original = list(result.alternatives)
     top = result.alternatives[ranked[0].index]
     if top.part_count == 1:  # costed as the whole in its best orientation: print it that way
         top.parts[0].up = [round(float(v), 6) for v in ranked[0].comparison.whole.up]
@@ -179,5 +191,24 @@ def rank_result(result: Result, whole_mesh, *, profile=None, rank: str = "saving
     kept = [r.index for r in ranked if r.index not in dropped or r.index == ranked[0].index]
     result.alternatives = [result.alternatives[i] for i in kept]
     result.ranking = {"rank": order.value, "order_from_input": [r.index for r in ranked],
-                      "whole": ranked[0].comparison.whole.to_dict(layers=False)}
+                      "whole": ranked[0].comparison.whole.to_dict(layers=False),
+                      "front": [{"part_count": r.part_count, "saving": round(r.saving, 4),
+                                 "filament_mm": round(r.filament_mm, 1), "time_s": round(r.time_s, 1),
+                                 "support_volume_mm3": round(r.support_volume_mm3, 1),
+                                 "source": original[r.index].source} for r in pareto_front(ranked)]}
     return result
+
+
+def pareto_front(ranked: list[RankedAlternative]) -> list[RankedAlternative]:
+    """The part-count / saving front, fewest parts first: for each part count its best saving, kept
+    only when it saves more than every alternative with fewer parts."""
+    best: dict[int, RankedAlternative] = {}
+    for r in ranked:
+        if r.part_count not in best or r.saving > best[r.part_count].saving:
+            best[r.part_count] = r
+    front, top = [], -np.inf
+    for n in sorted(best):
+        if best[n].saving > top + 1e-9:
+            front.append(best[n])
+            top = best[n].saving
+    return front
