@@ -94,11 +94,12 @@ def test_sharpen_drops_even_directions_and_weak_bases():
     concentrated[:5] = 7  # ...and a weak one
     even = rng.integers(0, 400, size=n)  # direction 1: spread evenly over 400 bases
     votes = np.stack([concentrated, concentrated, even, even], axis=1)
-    out = sharpen(votes, np.array([8, 400]), n_samples=n)
-    assert (out[:, 2:] == -1).all()
-    assert (out[:5, :2] == -1).all() and (out[5:, :2] >= 0).all()
-    cell, cells = form_cells(out)
-    assert len(cells) == 3 and len(cell) == n  # base 0, base 1, and the dropped (all -1) samples
+    for directions in (1, None):  # the kept-direction budget and the paper's literal variance test
+        out = sharpen(votes, np.array([8, 400]), n_samples=n, directions=directions)
+        assert (out[:, 2:] == -1).all()
+        assert (out[:5, :2] == -1).all() and (out[5:, :2] >= 0).all()
+        cell, cells = form_cells(out)
+        assert len(cells) == 3 and len(cell) == n  # base 0, base 1, and the dropped (all -1) samples
 
 
 # ---------------------------------------------------------------- §4.4

@@ -117,6 +117,27 @@ def part_pyramidality(profiles: BlockProfiles, members: np.ndarray, *, active: n
     return pym, deficit
 
 
+def block_up_vectors(block_of_sample: np.ndarray, support: np.ndarray, n_blocks: int, *,
+                     min_share: float = 0.5) -> np.ndarray:
+    """Candidate up-vectors of every block (§4.2 end, §4.3): the up-vectors its samples support.
+
+    block_of_sample : (n,) int; support : (n, 2m) bool — sample i lies in the maximal pyramidal part
+    of a strong (sharpened) base along up-vector k (:func:`~.voting.up_support`).
+    A block carries up-vector k when at least ``min_share`` of its samples support it. The paper
+    takes the union over the block's cells; with every direction voting, the union of a block of
+    hundreds of samples holds (nearly) every up-vector and prunes nothing (issue 13), so a share is
+    required instead. A block that no up-vector reaches ``min_share`` for keeps its best-supported
+    up-vector(s). Returns (B, 2m) bool.
+    """
+    share = np.zeros((n_blocks, support.shape[1]))
+    np.add.at(share, block_of_sample, support.astype(float))
+    share /= np.maximum(np.bincount(block_of_sample, minlength=n_blocks), 1)[:, None]
+    ups = share >= min_share
+    weak = ~ups.any(axis=1)
+    ups[weak] = share[weak] >= share[weak].max(axis=1, keepdims=True) - 1e-12
+    return ups
+
+
 def block_graph(block_of_sample: np.ndarray, neighbour_pairs: np.ndarray, n_blocks: int) -> nx.Graph:
     """Blocks as nodes, an edge where two blocks have face-adjacent samples (weight = contact)."""
     a, b = block_of_sample[neighbour_pairs[:, 0]], block_of_sample[neighbour_pairs[:, 1]]
@@ -143,6 +164,7 @@ class Candidates:
     up_index: np.ndarray
     waste: np.ndarray
     pym_all: np.ndarray  # (p, 2m), NaN where not a candidate up-vector
+    pruned_by_ups: int = 0
 
 
 def enumerate_candidates(graph: nx.Graph, profiles: BlockProfiles, block_ups: np.ndarray, *,
@@ -162,6 +184,7 @@ def enumerate_candidates(graph: nx.Graph, profiles: BlockProfiles, block_ups: np
     def_l: list[np.ndarray] = []
     ups_l: list[np.ndarray] = []
 
+    pruned = 0
     level = [frozenset([b]) for b in range(B)]
     level_ups = [block_ups[b].copy() for b in range(B)]
     size = 1
@@ -182,6 +205,7 @@ def enumerate_candidates(graph: nx.Graph, profiles: BlockProfiles, block_ups: np
         carried = ups & (pym >= prune_below)
         ups_l.append(carried)
         nxt: dict[frozenset, np.ndarray] = {}
+        rejected: set[frozenset] = set()
         for i, s in enumerate(level):
             if not carried[i].any():
                 continue
@@ -192,6 +216,7 @@ def enumerate_candidates(graph: nx.Graph, profiles: BlockProfiles, block_ups: np
                     continue
                 shared = carried[i] & block_ups[k]
                 if not shared.any():
+                    rejected.add(child)
                     continue
                 if child in nxt:
                     nxt[child] |= shared
@@ -199,6 +224,7 @@ def enumerate_candidates(graph: nx.Graph, profiles: BlockProfiles, block_ups: np
                     nxt[child] = shared
             if sum(len(x) for x in members_l) + len(nxt) >= max_candidates:
                 break
+        pruned += len(rejected - nxt.keys())
         level = list(nxt)
         level_ups = [nxt[c] for c in level]
         size += 1
@@ -209,4 +235,5 @@ def enumerate_candidates(graph: nx.Graph, profiles: BlockProfiles, block_ups: np
     up_index = filled.argmax(axis=1)
     best = filled[np.arange(len(filled)), up_index]
     waste = deficit_all.min(axis=1)  # eq. (5): least waste over all sampled up-vectors
-    return Candidates(members=members, pym=best, up_index=up_index, waste=waste, pym_all=pym_all)
+    return Candidates(members=members, pym=best, up_index=up_index, waste=waste, pym_all=pym_all,
+                      pruned_by_ups=pruned)

@@ -28,6 +28,7 @@ class Cover:
     chosen: np.ndarray  # (l,) candidate indices
     waste: int
     status: str  # "optimal" | "feasible"
+    shared: np.ndarray | None = None  # (B,) bool: blocks an overlapping cover chose more than once
 
 
 def solve_covers(members: np.ndarray, waste: np.ndarray, *, max_parts: int, mode: CoverMode | str = "exact",

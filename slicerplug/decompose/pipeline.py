@@ -20,14 +20,15 @@ from ..grid import (BaseGrid, DirectionGrids, base_grid, direction_grid, mesh_in
                     rasterize_polygon, voxelize_mesh)
 from ..progress import Reporter, Silent
 from . import blocks as blk
-from .candidates import Candidates, block_graph, block_profiles, enumerate_candidates
+from .candidates import Candidates, block_graph, block_profiles, block_up_vectors, enumerate_candidates
 from .capacity import direction_bases
-from .cover import CoverMode, solve_covers
+from .cover import Cover, CoverMode, solve_covers
+from .overlap import resolve_overlap, with_resolved
 from .directions import directions_2d, directions_3d
 from .pyramidality import mask_deficit
 from .slope import candidate_slope_pym, reach_cells
 from .solutions import Solution, cut_solution, planar_cuts, solution, whole_solution
-from .voting import cast_votes, decisive_directions, form_cells, sharpen
+from .voting import cast_votes, form_cells, sharpen, up_support
 
 if TYPE_CHECKING:  # the shape module imports nothing from here; avoid a hard import at load
     from ..shape import Shape
@@ -51,7 +52,11 @@ class Params:
     time_limit_s: float = 10.0  # per CP-SAT solve
     seed: int = 0
     k_spread: int = 5
-    cell_directions: int = 12  # cells compare votes along the most decisive base directions
+    # §4.1 sharpening (voting.sharpen): base directions kept (the most concentrated votes) and the
+    # least vote share of a kept base; §4.3: a block's up-vectors are those >= block_up_share of its samples support
+    sharpen_directions: int = 4
+    base_share: float = 0.1
+    block_up_share: float = 0.5
     # slope-aware candidates (issue 5 item 5): surfaces at least this steep from the horizontal print
     # without support; their covers are added as alternatives. None: the paper's strict pyramidality only
     slope_deg: float | None = None
@@ -178,8 +183,9 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
 
     progress.stage("voting")
     votes, dgrids, caps, nbs = _vote_stage(grid, ups, progress)
-    sharp = sharpen(votes, nbs, n_samples=grid.n)
-    cell_of_sample, cell_votes = form_cells(sharp, directions=decisive_directions(sharp, params.cell_directions))
+    sharp = sharpen(votes, nbs, n_samples=grid.n, directions=params.sharpen_directions, min_share=params.base_share)
+    support = up_support(votes, nbs, min_share=params.base_share)
+    cell_of_sample, cell_votes = form_cells(sharp)
     cell_size = np.bincount(cell_of_sample)
     lap("cells")
 
@@ -206,7 +212,8 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
     reach = reach_cells(params.slope_deg) if params.slope_deg is not None else None
     found: dict[int, tuple] = {}
     found_slope: dict[int, tuple] = {}
-    n_blocks_seen, n_cand_seen = {}, {}
+    found_overlap: dict[int, tuple] = {}
+    n_blocks_seen, n_cand_seen, n_pruned_seen, ups_seen = {}, {}, {}, {}
     for ki, k in enumerate(ks):
         labels = blk.ncut_labels(spec, cell_size.astype(float), k, seed=params.seed)[cell_of_sample]
         labels = blk.connected_blocks(labels, grid.sample_id, min_size=min_block)
@@ -214,15 +221,16 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         labels = blk.refine_by_planes(labels, grid.samples, planes, reach=3.0 * grid.pitch)
         labels = blk.connected_blocks(labels, grid.sample_id, min_size=min_block)
         B = int(labels.max()) + 1
-        block_ups = np.zeros((B, 2 * m), dtype=bool)
-        np.logical_or.at(block_ups, labels, sharp >= 0)
-        block_ups[~block_ups.any(axis=1)] = True  # no surviving vote: every up-vector is a candidate
+        block_ups = block_up_vectors(labels, support, B, min_share=params.block_up_share)
         prof = block_profiles(dgrids, labels, B)
         graph = block_graph(labels, pairs, B)
         cands = enumerate_candidates(graph, prof, block_ups)
-        n_blocks_seen[k], n_cand_seen[k] = B, len(cands.pym)
+        n_blocks_seen[k], n_cand_seen[k], n_pruned_seen[k] = B, len(cands.pym), cands.pruned_by_ups
+        ups_seen[k] = block_ups.sum(axis=1)
         covers, y = _covers_with_threshold(cands, params, whole_pym)
-        _keep_least_waste(found, covers, labels, cands, k, y)
+        _keep_least_waste(found, covers, cands, y, labels, k)
+        if params.overlap:
+            _keep_least_waste(found_overlap, *_overlap_covers(cands, params, whole_pym, prof, graph), labels, k)
         progress.advance(ki + 1, len(ks), "cluster counts")
     if not found:
         raise DecompositionError(f"{shape.path}: no cover found for any cluster count")
@@ -237,7 +245,7 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
             scands = _slope_candidates(cands, *candidate_slope_pym(dgrids, labels, cands.members, cands.pym_all,
                                                                    reach=reach))
             covers, y = _covers_with_threshold(scands, sparams, whole_pym)
-            _keep_least_waste(found_slope, covers, labels, scands, k, y)
+            _keep_least_waste(found_slope, covers, scands, y, labels, k)
     lap("candidates_covers")
 
     progress.stage("parts")
@@ -247,6 +255,11 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         sol = solution(grid, ups, cov, labels, cands, k=k, y=y, whole_waste=whole_waste_cells,
                         cell_vol=cell_vol, status=cov.status, grids=grids)
         solutions.append(sol)
+    for l, (cov, labels, cands, k, y) in sorted(found_overlap.items()):
+        # §4.4 overlapping covers (--overlap), shared blocks resolved; per part count the better of this
+        # and the exact cover is kept below (an exact cover is an overlapping cover without overlap)
+        solutions.append(solution(grid, ups, cov, labels, cands, k=k, y=y, whole_waste=whole_waste_cells,
+                                  cell_vol=cell_vol, status=cov.status, grids=grids))
     by_count: dict[int, Solution] = {}
     for sol in solutions:  # merging slivers can make two covers the same part count
         if sol.part_count not in by_count or sol.saving > by_count[sol.part_count].saving:
@@ -277,6 +290,9 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         "samples": int(grid.n), "directions": int(m), "cells": int(len(cell_votes)),
         "blocks": int(n_blocks_seen.get(best_k, 0)) if best_k else 1,
         "candidates": int(n_cand_seen.get(best_k, 0)) if best_k else 1,
+        "subsets_pruned_by_ups": int(n_pruned_seen.get(best_k, 0)) if best_k else 0,
+        "ups_per_block": [int(u) for u in ups_seen[best_k]] if best_k else [],
+        "up_vectors": int(2 * m),
         "k_tried": [int(k) for k in ks],
         "slope_alternatives": int(counts_slope),
     }
@@ -287,9 +303,8 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
                          slope_deg=params.slope_deg)
 
 
-def _covers_with_threshold(cands, params: Params, whole_pym: float):
+def _covers_with_threshold(cands, params: Params, whole_pym: float, *, mode: CoverMode = CoverMode.EXACT):
     """§5: y* from 0.95 down by 0.05 until a cover exists (or a fixed ``--threshold``)."""
-    mode = CoverMode.OVERLAP if params.overlap else CoverMode.EXACT
     if params.threshold is not None:
         thresholds = [params.threshold]
     else:
@@ -315,7 +330,25 @@ def _covers_with_threshold(cands, params: Params, whole_pym: float):
     return [], None
 
 
-def _keep_least_waste(found: dict, covers, labels, cands, k, y) -> None:
+def _overlap_covers(cands: Candidates, params: Params, whole_pym: float, profiles, graph):
+    """§4.4 overlapping covers with their shared blocks given to one part each (:mod:`.overlap`).
+
+    Returns (covers, candidates, y): the covers index the returned candidates (``cands`` with the
+    resolved parts appended); a cover whose parts cannot all stay connected is dropped.
+    """
+    covers, y = _covers_with_threshold(cands, params, whole_pym, mode=CoverMode.OVERLAP)
+    out = []
+    for c in covers:
+        r = resolve_overlap(cands.members[c.chosen], profiles, graph)
+        if r is None:
+            continue
+        cands, idx = with_resolved(cands, r)
+        out.append(Cover(part_count=c.part_count, chosen=idx, waste=int(r.waste.sum()), status=c.status,
+                         shared=r.shared))
+    return out, cands, y
+
+
+def _keep_least_waste(found: dict, covers, cands, y, labels, k) -> None:
     """Keep, per part count, the cover with the least waste over all cluster counts (§4.4)."""
     for cov in covers:
         prev = found.get(cov.part_count)

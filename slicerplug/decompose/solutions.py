@@ -44,7 +44,8 @@ class Solution:
     threshold: float | None
     status: str
     planes: list = field(default_factory=list)  # Interface between parts (one plane per patch)
-    source: str = "cover"  # cover (strict, §4.4), slope_cover (slope-aware), planar_cut, whole
+    source: str = "cover"  # cover (strict, §4.4), overlap_cover, slope_cover (slope-aware), planar_cut, whole
+    overlap: int = 0  # samples that the chosen (overlapping) candidates covered more than once
 
 
 def solution(grid, ups, cov, labels, cands, *, k, y, whole_waste, cell_vol, status, grids=None,
@@ -57,7 +58,10 @@ def solution(grid, ups, cov, labels, cands, *, k, y, whole_waste, cell_vol, stat
         members = np.flatnonzero(cands.members[c])
         masks.append(np.isin(labels, members))
     for i, msk in enumerate(masks):
-        part_of[msk & (part_of < 0)] = i
+        if (part_of[msk] >= 0).any():  # overlapping candidates are resolved first (overlap.resolve_overlap)
+            raise ValueError("solution() needs disjoint candidate parts")
+        part_of[msk] = i
+    shared = int(np.isin(labels, np.flatnonzero(cov.shared)).sum()) if cov.shared is not None else 0
     # refine the interfaces between final parts: one plane per patch (§4.2 / §4.5)
     planes = []
     hints = np.array([ups[int(cands.up_index[c])] for c in cov.chosen])
@@ -88,7 +92,8 @@ def solution(grid, ups, cov, labels, cands, *, k, y, whole_waste, cell_vol, stat
     # one part is the model printed whole: nothing saved, by definition
     saving = 1.0 - total_waste / whole_waste if whole_waste > 0 and l > 1 else 0.0
     return Solution(part_count=l, parts=parts, labels=part_of, saving=float(saving),
-                    pd_score=float(saving / l), k=int(k), threshold=y, status=status, planes=planes)
+                    pd_score=float(saving / l), k=int(k), threshold=y, status=status, planes=planes,
+                    source="overlap_cover" if shared else "cover", overlap=shared)
 
 
 def _best_part(grid, index: int, msk: np.ndarray, options, *, cell_vol, grids, reach) -> Part:

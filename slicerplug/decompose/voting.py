@@ -89,77 +89,85 @@ def cast_votes(dgrid: DirectionGrid, bases: DirectionBases, *,
     return vote_up_T[t], vote_down_T[t]
 
 
-def sharpen(votes: np.ndarray, n_bases: np.ndarray, *, n_samples: int) -> np.ndarray:
+def effective_bases(votes: np.ndarray, n_bases: np.ndarray) -> np.ndarray:
+    """Effective number of voted bases per base direction, ``(sum c)^2 / sum c^2``.
+
+    votes : (n, 2m) int (-1 = no vote); n_bases : (m,) int. Returns (m,) float (inf where no votes).
+    ``c`` are the vote counts of direction j's bases over both of its columns. The paper's variance
+    test is a threshold on this number (see the module docstring).
+    """
+    m = votes.shape[1] // 2
+    out = np.full(m, np.inf)
+    for j in range(m):
+        cols = votes[:, 2 * j:2 * j + 2]
+        c = np.bincount(cols[cols >= 0].ravel(), minlength=int(n_bases[j])).astype(float)
+        if c.sum() > 0:
+            out[j] = c.sum() ** 2 / (c**2).sum()
+    return out
+
+
+def sharpen(votes: np.ndarray, n_bases: np.ndarray, *, n_samples: int, directions: int | None = 6,
+            min_share: float = 0.05) -> np.ndarray:
     """Vote sharpening (§4.1) of a vote matrix.
 
     votes : (n, 2m) int — local base ids per up-vector; columns 2j and 2j+1 are the two up-vectors
     of base direction j and index the same bases. n_bases : (m,) bases per direction.
-    Returns a copy with dropped entries set to -1.
+
+    Direction test: ``directions`` = the number of base directions kept, those with the fewest
+    effective voted bases (the highest vote variance); the others' two columns are zeroed.
+    ``directions=None`` is the paper's literal test (zero a direction whose variance is below that
+    of ``2n`` votes spread evenly over ``n // 100`` bases, i.e. whose effective base count exceeds
+    ``n // 100``); it zeroes nothing on our vote matrices, see the module docstring.
+
+    Base test: in every kept column, a base is dropped when it receives fewer votes than the
+    average of the voted bases of its direction (the paper's rule) or fewer than ``min_share`` of
+    the ``n`` samples (a base that supports less than 5 % of the shape is no base of a *large*
+    pyramidal part; without this floor the average of many tiny voted bases is so low that 8-12
+    bases per column survive and every raster row they add splits cells).
+
+    Returns (n, 2m) int, a copy with dropped entries set to -1.
     """
+    n, K2 = votes.shape
+    m = K2 // 2
     out = votes.copy()
-    nb_hyp = max(n_samples // 100, 1)
-    for j in range(votes.shape[1] // 2):
-        cols = votes[:, 2 * j:2 * j + 2]
-        N = int(n_bases[j])
-        counts = np.bincount(cols[cols >= 0].ravel(), minlength=N).astype(float)
-        total = counts.sum()
-        if N <= nb_hyp or total == 0:
-            var_hyp = 0.0
-        else:
-            mean = total / N
-            per = total / nb_hyp
-            var_hyp = (nb_hyp * per**2) / N - mean**2
-        if counts.var() < var_hyp:
-            out[:, 2 * j:2 * j + 2] = -1
-            continue
-        voted = counts[counts > 0]
-        weak = counts < voted.mean()
+    eff = effective_bases(votes, n_bases)
+    if directions is None:
+        nb_hyp = max(n_samples // 100, 1)
+        keep_dir = (eff <= nb_hyp) | (n_bases <= nb_hyp)
+    else:
+        keep_dir = np.zeros(m, dtype=bool)
+        order = np.argsort(eff, kind="stable")
+        keep_dir[order[np.isfinite(eff[order])][:directions]] = True
+    for j in range(m):
         sub = out[:, 2 * j:2 * j + 2]
+        if not keep_dir[j]:
+            sub[:] = -1
+            continue
+        counts = np.bincount(sub[sub >= 0].ravel(), minlength=int(n_bases[j])).astype(float)
+        voted = counts[counts > 0]
+        if len(voted) == 0:
+            continue
+        weak = (counts < voted.mean()) | (counts < min_share * n)
         sub[(sub >= 0) & weak[np.maximum(sub, 0)]] = -1
     return out
 
 
-def decisive_directions(votes: np.ndarray, k: int) -> np.ndarray:
-    """The ``k`` base directions whose (sharpened) votes concentrate on the fewest bases.
+def up_support(votes: np.ndarray, n_bases: np.ndarray, *, min_share: float = 0.05) -> np.ndarray:
+    """Which up-vectors each sample supports: (n, 2m) bool.
 
-    Concentration is the effective number of voted bases, ``(sum c)^2 / sum c^2`` over the vote
-    counts ``c`` of the direction's bases; directions zeroed by sharpening are never chosen.
-    Returns the direction indices (j, columns 2j and 2j+1).
+    Sample i supports up-vector k when its vote along k survives the base test of :func:`sharpen`
+    (it lies in the maximal pyramidal part of a strong base along k). The direction test is not
+    applied: it keeps cells coherent (few directions), while a block's candidate up-vectors (§4.3)
+    must not lose every up-vector outside those few directions.
     """
     m = votes.shape[1] // 2
-    eff = np.full(m, np.inf)
-    for j in range(m):
-        v = votes[:, 2 * j:2 * j + 2]
-        v = v[v >= 0]
-        if len(v) < 0.2 * len(votes):
-            continue  # mostly dropped: no structure along this direction
-        c = np.bincount(v).astype(float)
-        eff[j] = c.sum() ** 2 / (c**2).sum()
-    order = np.argsort(eff, kind="stable")
-    return order[np.isfinite(eff[order])][:k]
+    return sharpen(votes, n_bases, n_samples=len(votes), directions=m, min_share=min_share) >= 0
 
 
-def form_cells(votes: np.ndarray, *, directions: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Cells = samples with identical rows of the (sharpened) vote matrix.
+def form_cells(votes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cells = samples with identical rows of the (sharpened) vote matrix (§4.1 "Cell formation").
 
-    directions : optional base directions to compare rows on (see :func:`decisive_directions`);
-    each cell's vote in every other column is then its samples' most common vote.
     votes : (n, 2m) int. Returns cell_of_sample : (n,) int and cell_votes : (c, 2m) int.
     """
-    if directions is None:
-        cell_votes, cell_of_sample = np.unique(votes, axis=0, return_inverse=True)
-        return cell_of_sample.ravel(), cell_votes
-    cols = np.sort(np.concatenate([2 * directions, 2 * directions + 1]))
-    _, cell_of_sample = np.unique(votes[:, cols], axis=0, return_inverse=True)
-    cell_of_sample = cell_of_sample.ravel()
-    n_cells = int(cell_of_sample.max()) + 1
-    cell_votes = np.empty((n_cells, votes.shape[1]), dtype=votes.dtype)
-    for k in range(votes.shape[1]):
-        v = votes[:, k].astype(np.int64) + 1  # -1 -> 0
-        key = cell_of_sample.astype(np.int64) * (int(v.max()) + 1) + v
-        uk, cnt = np.unique(key, return_counts=True)
-        cell, vote = np.divmod(uk, int(v.max()) + 1)
-        order = np.lexsort((-cnt, cell))
-        first = order[np.unique(cell[order], return_index=True)[1]]
-        cell_votes[cell[first], k] = vote[first] - 1
-    return cell_of_sample, cell_votes
+    cell_votes, cell_of_sample = np.unique(votes, axis=0, return_inverse=True)
+    return cell_of_sample.ravel(), cell_votes
