@@ -9,6 +9,8 @@
 # `slicerplug postprocess` on it, reads the result back and returns Cura's layer list with our comment
 # block ("; slicerplug begin" ... "; slicerplug end") added. The block is checked to be the only
 # change; on any failure the G-code is returned unchanged and the reason goes to Cura's log.
+# Mass and cost use the filament of Cura's active printer (diameter, density, spool cost), which
+# Cura's G-code does not carry.
 # Compatible with the Python of Cura 4.x and 5.x (no f-strings, no annotations).
 import json
 import os
@@ -106,6 +108,41 @@ def _clean_env():
     return env
 
 
+def cura_material_args():
+    """``--set`` arguments for the filament of Cura's active printer, as Cura's own PrintInformation
+    reads it: diameter (``material_diameter``) and density of the first enabled extruder's material, and
+    the price per kg when a spool cost is set for that material (Preferences > Materials). Empty outside
+    Cura or when Cura has no printer; a value Cura does not have is left to the slicerplug profile."""
+    args = []
+    try:
+        from UM.Application import Application
+        app = Application.getInstance()
+        stack = app.getGlobalContainerStack() if app is not None else None
+        extruders = list(getattr(stack, "extruderList", None) or []) if stack is not None else []
+        enabled = [e for e in extruders if getattr(e, "isEnabled", True)]
+        source = (enabled or extruders or [stack])[0]
+        if source is None:
+            return args
+        diameter = source.getProperty("material_diameter", "value")
+        if diameter:
+            args += ["--set", "filament_diameter_mm=%r" % float(diameter)]
+        props = source.getMetaDataEntry("properties", {}) or {}
+        density = props.get("density")
+        if density and float(density) > 0:
+            args += ["--set", "filament_density_g_cm3=%r" % float(density)]
+        material = getattr(source, "material", None)
+        guid = material.getMetaDataEntry("GUID") if material is not None else None
+        prefs = json.loads(app.getPreferences().getValue("cura/material_settings") or "{}") if guid else {}
+        values = prefs.get(guid) or {}
+        spool_cost = float(values.get("spool_cost") or 0)
+        spool_weight = float(values.get("spool_weight") or props.get("weight") or 0)
+        if spool_cost > 0 and spool_weight > 0:
+            args += ["--set", "filament_cost_per_kg=%r" % (spool_cost * 1000.0 / spool_weight)]
+    except Exception as exc:  # an older/newer Cura without these: the profile's values are used
+        _log("w", "could not read the material from Cura: %s" % (exc,))
+    return args
+
+
 class SlicerplugCost(Script):
     def __init__(self):
         super().__init__()
@@ -133,7 +170,8 @@ class SlicerplugCost(Script):
                 },
                 "profile": {
                     "label": "slicerplug profile (optional)",
-                    "description": "A slicerplug profile name or file for material price and density.",
+                    "description": "A slicerplug profile name or file (see `slicerplug profiles`). Cura's "
+                                   "filament diameter, density and spool cost, where set, take precedence.",
                     "type": "str",
                     "default_value": ""
                 },
@@ -193,6 +231,7 @@ class SlicerplugCost(Script):
             profile = str(self._setting("profile", "") or "").strip()
             if profile:
                 cmd += ["--profile", profile]
+            cmd += cura_material_args()
             if self._setting("decompose", False) in (True, "True", "true"):
                 cmd += ["--decompose"]
             cmd.append(path)
