@@ -1,17 +1,22 @@
 """The Cura script (SlicerplugCost) inside real Cura, on CuraEngine G-code, and its installer.
 
-The Cura tests start Debian's Cura 4.13 (``cura`` + ``python3-uranium``, for ``/usr/bin/python3``) headless in
-a subprocess (``QT_QPA_PLATFORM=offscreen``, a throw-away ``HOME``): ``CuraApplication`` constructed and
-initialised as Cura's launcher does, Uranium's ``PluginRegistry`` loading Cura's own ``PostProcessingPlugin``
-(and ``FileLogger``, so ``cura.log`` is written), the script installed by ``slicerplug install-cura-script``
-into the user folder Cura scans, found by the plugin's ``loadAllScripts()``, added with ``addScriptToList()``
-(real ``Script.initialize()``: our settings JSON deserialised by Uranium's ``DefinitionContainer``, an
-``InstanceContainer`` and a ``ContainerStack`` in the ``ContainerRegistry``), its settings written to and
-restored from the printer's stack metadata as Cura does on restart, then run by the plugin when the output
-device manager emits ``writeStarted`` (what "Save to disk" does) on the G-code list of the scene.
-The only departures from a GUI start: plug-ins other than those two are not loaded, no QML is created,
-and the preference ``view/opengl_version_detect = force_modern`` is preset, because Qt's offscreen platform
-has no OpenGL and Uranium's OpenGL probe would otherwise end the process (exit 1) before Cura starts.
+The Cura tests start Debian's Cura 4.13 (packages ``cura`` + ``python3-uranium`` + ``python3-pyqt5``, for
+``/usr/bin/python3``) exactly as ``cura --headless`` does (``CuraApplication().run()``: all its plug-ins,
+machine manager, event loop) in a subprocess with ``QT_QPA_PLATFORM=offscreen`` and a throw-away ``HOME``,
+and drive it from its event loop the way a user does: ``slicerplug install-cura-script`` puts the script
+into the user folder Cura scans; a printer is added (Ultimaker 2+, 2.85 mm) and its material set to ABS with
+a spool cost; Cura's own PostProcessingPlugin lists the script, ``addScriptToList()`` runs the real
+``Script.initialize()`` (our settings JSON deserialised by Uranium's ``DefinitionContainer``, an
+``InstanceContainer`` and a ``ContainerStack`` in the registry); the settings are written to the printer's
+metadata and come back when the user switches printers and back; then "Save to Disk" (the local-file
+output device: its file dialog is accepted, ``writeStarted`` runs the scripts, GCodeWriter writes the
+file) on CuraEngine output placed where CuraEngineBackend leaves a slice (``scene.gcode_dict``).
+
+What differs from a desktop start: no QML window; the network plug-ins (Marketplace, cloud, printer
+discovery, update checks, usage statistics, crash reports) and USB printing are disabled through Cura's own
+``general/disabled_plugins`` preference; and ``view/opengl_version_detect = force_modern`` is preset,
+because Qt's offscreen platform has no OpenGL and Uranium's OpenGL probe would otherwise end Cura (exit 1)
+before it starts. Headless Cura creates no GL context.
 
 Where ``/usr/bin/python3 -c "import UM, cura"`` fails (not Debian, or the packages are not installed) these
 tests skip with the reason; the helper and installer tests below run everywhere.
@@ -20,6 +25,7 @@ from __future__ import annotations
 
 import ast
 import json
+import math
 import os
 import re
 import shutil
@@ -31,7 +37,7 @@ from pathlib import Path
 import pytest
 
 from costmodel.gcode import evaluate_gcode
-from slicerplug.cli import main
+from costmodel.profiles import load_profile
 from slicerplug.commands import install_cura_script as inst
 from slicerplug.integrations import CURA_SCRIPT
 from slicerplug.slicers import cura_resource_dirs
@@ -39,8 +45,11 @@ from slicerplug.slicers import cura_resource_dirs
 SYSTEM_PYTHON = "/usr/bin/python3"  # the interpreter Debian's cura and python3-uranium are built for
 INSTALLED_DEFINITIONS = Path("/usr/share/cura/resources/definitions")
 ENGINE = shutil.which("CuraEngine")
-CURA_VERSION = "4.13"  # the version folder Debian's Cura 4.13 reads user scripts from
+CURA_VERSION = "4.13"  # Debian's Cura 4.13 keeps its user data in ~/.local/share/cura/4.13
 BEGIN, END = "; slicerplug begin\n", "; slicerplug end\n"
+NO_NETWORK = ("Toolbox", "CuraDrive", "DigitalLibrary", "UM3NetworkPrinting", "SliceInfoPlugin",
+              "FirmwareUpdateChecker", "UpdateChecker", "SentryLogger", "USBPrinting")
+SPOOL = {"spool_cost": 30.0, "spool_weight": 750}  # set for the ABS in the driver: 40 per kg
 
 
 def _clean_env(home: Path | None = None) -> dict[str, str]:
@@ -60,8 +69,7 @@ def cura_missing() -> str | None:
     """Why real Cura cannot run here, or None."""
     if not os.access(SYSTEM_PYTHON, os.X_OK):
         return f"no {SYSTEM_PYTHON}: Debian's cura / python3-uranium are built for it (apt install cura)"
-    code = ("import UM, cura, cura.CuraApplication, PyQt5.QtCore, os; "
-            "print(os.path.dirname(os.path.dirname(os.path.realpath(cura.__file__))))")
+    code = "import UM, cura, cura.CuraApplication, PyQt5.QtCore"
     try:
         r = subprocess.run([SYSTEM_PYTHON, "-c", code], capture_output=True, text=True, timeout=60, env=_clean_env())
     except (OSError, subprocess.TimeoutExpired) as exc:
@@ -116,83 +124,131 @@ def cura_gcode(tmp_path_factory) -> Path:
     return out
 
 
-# Runs in Debian's /usr/bin/python3; argv: layers.json result.json. Every step is Cura's or Uranium's own code.
-_DRIVER = r'''
-import json, os, sys, time
+# Runs in Debian's /usr/bin/python3 (argv: layers.json save_dir result.json): Cura as `cura --headless`,
+# driven from its event loop. Every step calls Cura's or Uranium's own code.
+_DRIVER = r"""
+import json, os, sys, time, traceback
 
 t0 = time.time()
-layers_path, out_path = sys.argv[1], sys.argv[2]
-sys.argv = ["/usr/bin/cura", "--headless"]  # as the launcher: Uranium takes the install prefix from argv[0]
+layers_path, save_dir, out_path, spool = sys.argv[1], sys.argv[2], sys.argv[3], json.loads(sys.argv[4])
+sys.argv = ["/usr/bin/cura", "--headless"]  # as the launcher; Uranium takes the install prefix from argv[0]
 
+from PyQt5.QtCore import QTimer
+from PyQt5.QtWidgets import QApplication
 from cura.CuraApplication import CuraApplication
 from UM.PluginRegistry import PluginRegistry
 from UM.Resources import Resources
-from UM.Settings.ContainerRegistry import ContainerRegistry
-from UM.Settings.ContainerStack import ContainerStack
-from UM.i18n import i18nCatalog
 
 app = CuraApplication()
-app.addCommandLineOptions()
-app.parseCliOptions()
-app.initialize()
-app._i18n_catalog = i18nCatalog("cura")  # set by startSplashWindowPhase(); setGlobalContainerStack() uses it
-registry = PluginRegistry.getInstance()
-registry.initializeBeforePluginsAreLoaded()
-registry.addPluginLocation(os.path.join(CuraApplication.getInstallPrefix(), "lib", "cura"))  # as _loadPlugins()
-registry.loadPlugin("FileLogger")
-registry.loadPlugin("PostProcessingPlugin")
-plugin = registry.getPluginObject("PostProcessingPlugin")
-res = {"cura_version": app.getVersion(), "plugin_module": type(plugin).__module__,
-       "plugin_file": sys.modules[type(plugin).__module__].__file__, "start_s": time.time() - t0}
+app.setQuitOnLastWindowClosed(False)  # no main window: closing the save dialog must not end Cura
+res = {}
 
-stack = ContainerStack("printer")
-app.setGlobalContainerStack(stack)  # the plugin loads all scripts and restores the (empty) script list
-res["loaded"] = plugin.loadedScriptList
-res["label"] = plugin.getScriptLabelByKey("SlicerplugCost")
-plugin.addScriptToList("SlicerplugCost")  # "Add a script": a new instance, Script.initialize()
-script = plugin._script_list[-1]
-keys = list(script.getSettingData()["settings"])
-res["definition_id"] = script.getDefinitionId()
-registry_ = ContainerRegistry.getInstance()
-res["registered"] = [c.getId() for c in registry_.findDefinitionContainers(id="SlicerplugCost")]
-sstack = registry_.findContainerStacks(id=script.getStackId())[0]
-res["defaults"] = {k: [repr(script.getSettingValueByKey(k)), sstack.getProperty(k, "type"),
-                       sstack.getProperty(k, "label")] for k in keys}
-script._instance.setProperty("timeout_s", "value", 120)  # what the settings panel does
-plugin.writeScriptsToStack()
-res["stored"] = stack.getMetaDataEntry("post_processing_scripts")
-# Cura restarted / the printer switched: the script list comes back from the stack's metadata
-again = ContainerStack("printer_again")
-again.setMetaDataEntry("post_processing_scripts", res["stored"])
-app.setGlobalContainerStack(again)
-res["n_scripts"] = len(plugin._script_list)
-script = plugin._script_list[0]
-res["restored"] = {k: repr(script.getSettingValueByKey(k)) for k in keys}
 
-with open(layers_path, encoding="utf-8") as fh:
-    layers = json.load(fh)
-scene = app.getController().getScene()
-plate = CuraApplication.getInstance().getMultiBuildPlateModel().activeBuildPlate
-scene.gcode_dict = {plate: list(layers)}  # where CuraEngineBackend leaves the sliced G-code
-t1 = time.time()
-app.getOutputDeviceManager().writeStarted.emit(None)  # "Save to disk": the plugin runs its scripts
-res["execute_s"] = time.time() - t1
-res["out"] = scene.gcode_dict[plate]
-app.getOutputDeviceManager().writeStarted.emit(None)  # saved again
-res["out_second_save"] = scene.gcode_dict[plate]
-res["rerun"] = script.execute(list(res["out"]))  # our script on its own output
-script._instance.setProperty("command", "value", "slicerplug")  # looked up on PATH
-res["via_path"] = script.execute(list(layers))
-script._instance.setProperty("command", "value", "/nonexistent/slicerplug")
-res["bad_command"] = script.execute(list(layers))
-script._instance.setProperty("command", "value", "")
-res["junk"] = script.execute(["\x00\x01 junk"])
-with open(Resources.getStoragePath(Resources.Resources, "cura.log"), encoding="utf-8", errors="replace") as fh:
-    res["log"] = [line for line in fh.read().splitlines() if "SlicerplugCost" in line]
-res["total_s"] = time.time() - t0
-with open(out_path, "w", encoding="utf-8") as fh:
-    json.dump(res, fh)
-'''
+def finish(code):
+    res.pop("_keep", None)
+    res["total_s"] = time.time() - t0
+    with open(out_path, "w", encoding="utf-8") as fh:
+        json.dump(res, fh)
+    app.exit(code)
+
+
+def step(fn):
+    def run(*args):
+        try:
+            fn(*args)
+        except Exception:
+            res["error"] = traceback.format_exc()
+            finish(1)
+    return run
+
+
+@step
+def started():
+    res["cura_version"] = app.getVersion()
+    res["start_s"] = time.time() - t0
+    machines = app.getMachineManager()
+    machines.addMachine("ultimaker2_plus")  # the "Add printer" dialog
+    printer = app.getGlobalContainerStack()
+    res["printer"] = printer.getName()
+    res["material_set"] = machines.setMaterialById("0", "generic_abs")  # the material menu
+    extruder = printer.extruderList[0]
+    guid = extruder.material.getMetaDataEntry("GUID")
+    # Preferences > Materials: spool cost and weight of this material
+    app.getPreferences().setValue("cura/material_settings", json.dumps({guid: spool}))
+    res["material"] = {"id": extruder.material.getId(), "diameter": extruder.getProperty("material_diameter", "value"),
+                       "properties": extruder.getMetaDataEntry("properties", {})}
+
+    plugin = PluginRegistry.getInstance().getPluginObject("PostProcessingPlugin")
+    res["plugin_file"] = sys.modules[type(plugin).__module__].__file__
+    res["loaded"] = plugin.loadedScriptList
+    res["label"] = plugin.getScriptLabelByKey("SlicerplugCost")
+    plugin.addScriptToList("SlicerplugCost")  # "Add a script": a new instance, Script.initialize()
+    script = plugin._script_list[-1]
+    keys = list(script.getSettingData()["settings"])
+    registry = app.getContainerRegistry()
+    res["definition_id"] = script.getDefinitionId()
+    res["registered"] = [c.getId() for c in registry.findDefinitionContainers(id="SlicerplugCost")]
+    stack = registry.findContainerStacks(id=script.getStackId())[0]
+    res["defaults"] = {k: [repr(script.getSettingValueByKey(k)), stack.getProperty(k, "type"),
+                           stack.getProperty(k, "label")] for k in keys}
+    script._instance.setProperty("timeout_s", "value", 120)  # what the settings panel does
+    plugin.writeScriptsToStack()  # what closing the dialog does
+    res["stored"] = printer.getMetaDataEntry("post_processing_scripts")
+    machines.addMachine("creality_ender3")  # another printer: its own (empty) script list
+    res["n_scripts_other"] = len(plugin._script_list)
+    machines.setActiveMachine(printer.getId())  # back: the list comes back from the printer's metadata
+    res["n_scripts"] = len(plugin._script_list)
+    script = plugin._script_list[0]
+    res["restored"] = {k: repr(script.getSettingValueByKey(k)) for k in keys}
+
+    with open(layers_path, encoding="utf-8") as fh:
+        layers = json.load(fh)
+    scene = app.getController().getScene()
+    scene.gcode_dict = {app.getMultiBuildPlateModel().activeBuildPlate: list(layers)}  # as CuraEngineBackend
+    app.getPreferences().setValue("local_file/dialog_save_path", save_dir)
+    device = app.getOutputDeviceManager().getOutputDevice("local_file")
+    res["_keep"] = on_finished = lambda _dev: QTimer.singleShot(0, lambda: saved(script, layers, device))
+    device.writeFinished.connect(on_finished)  # Uranium's signals hold their slots weakly: keep a reference
+    QTimer.singleShot(50, accept_dialog)
+    res["t_save"] = time.time()
+    device.requestWrite([], "tee")  # "Save to Disk": file dialog, writeStarted (scripts run), GCodeWriter
+
+
+@step
+def accept_dialog():
+    dialog = QApplication.activeModalWidget()
+    if dialog is None:
+        QTimer.singleShot(50, accept_dialog)
+        return
+    res["dialog"] = type(dialog).__name__
+    dialog.accept()  # the proposed name, tee.gcode, in save_dir
+
+
+@step
+def saved(script, layers, device):
+    res["save_s"] = time.time() - res.pop("t_save")
+    scene = app.getController().getScene()
+    plate = app.getMultiBuildPlateModel().activeBuildPlate
+    res["out"] = list(scene.gcode_dict[plate])
+    device.writeStarted.emit(device)  # the same slice saved again
+    res["out_second_save"] = list(scene.gcode_dict[plate])
+    res["rerun"] = script.execute(list(res["out"]))  # our script on its own output
+    script._instance.setProperty("command", "value", "slicerplug")  # looked up on PATH
+    res["via_path"] = script.execute(list(layers))
+    script._instance.setProperty("command", "value", "/nonexistent/slicerplug")
+    res["bad_command"] = script.execute(list(layers))
+    script._instance.setProperty("command", "value", "")
+    res["junk"] = script.execute(["\x00\x01 junk"])
+    log = Resources.getStoragePath(Resources.Resources, "cura.log")
+    with open(log, encoding="utf-8", errors="replace") as fh:
+        res["log"] = [line for line in fh.read().splitlines() if "SlicerplugCost" in line]
+    finish(0)
+
+
+app.initializationFinished.connect(lambda: QTimer.singleShot(0, started))
+QTimer.singleShot(240000, lambda: (res.setdefault("error", "timed out inside Cura"), finish(3)))
+app.run()  # what /usr/bin/cura does
+"""
 
 
 @pytest.fixture(scope="module")
@@ -201,27 +257,33 @@ def in_cura(cura_gcode, tmp_path_factory) -> dict:
     reason = cura_missing()
     if reason:
         pytest.skip(reason)
-    if shutil.which("slicerplug") is None:
+    exe = shutil.which("slicerplug")
+    if exe is None:
         pytest.skip("the slicerplug entry point is not on PATH (pip install -e .)")
     d = tmp_path_factory.mktemp("incura")
     home = d / "home"
     config = home / ".config" / "cura" / CURA_VERSION
     config.mkdir(parents=True)
-    # Qt's offscreen platform has no OpenGL: skip Uranium's OpenGL probe (it would sys.exit(1)); headless
-    # Cura creates no GL context anyway.
-    (config / "cura.cfg").write_text("[general]\nversion = 7\n\n[view]\nopengl_version_detect = force_modern\n")
+    (config / "cura.cfg").write_text(f"[general]\nversion = 7\ndisabled_plugins = {','.join(NO_NETWORK)}\n\n"
+                                     "[view]\nopengl_version_detect = force_modern\n")
     data = home / ".local" / "share" / "cura" / CURA_VERSION
-    assert main(["install-cura-script", "--cura-dir", str(data)]) == 0  # as a user does
-    assert f'_SLICERPLUG_COMMAND = ["{sys.executable}", "-m", "slicerplug"]' in \
-        (data / "scripts" / "SlicerplugCost.py").read_text()
+    data.mkdir(parents=True)  # as Cura leaves it after its first start
+    env = _clean_env(home)
+    r = subprocess.run([exe, "install-cura-script"], capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0, r.stderr  # found ~/.local/share/cura/4.13 by itself
+    installed = data / "scripts" / "SlicerplugCost.py"
+    assert f'_SLICERPLUG_COMMAND = ["{sys.executable}", "-m", "slicerplug"]' in installed.read_text()
     layers = cura_layers(cura_gcode.read_text())
     (d / "layers.json").write_text(json.dumps(layers))
     (d / "driver.py").write_text(_DRIVER)
-    r = subprocess.run([SYSTEM_PYTHON, str(d / "driver.py"), str(d / "layers.json"), str(d / "result.json")],
-                       capture_output=True, text=True, timeout=600, env=_clean_env(home), cwd=d)
-    assert r.returncode == 0 and (d / "result.json").is_file(), r.stderr[-3000:]
-    res = json.loads((d / "result.json").read_text())
+    (d / "saved").mkdir()
+    r = subprocess.run([SYSTEM_PYTHON, str(d / "driver.py"), str(d / "layers.json"), str(d / "saved"),
+                        str(d / "result.json"), json.dumps(SPOOL)],
+                       capture_output=True, text=True, timeout=600, env=env, cwd=d)
+    res = json.loads((d / "result.json").read_text()) if (d / "result.json").is_file() else {}
+    assert r.returncode == 0 and "error" not in res, res.get("error") or r.stderr[-3000:]
     res["layers"] = layers
+    res["saved_file"] = (d / "saved" / "tee.gcode").read_text()
     return res
 
 
@@ -234,10 +296,10 @@ def _seconds(s: str) -> float:
     return sum(float(n) * {"h": 3600, "m": 60, "s": 1}[u] for n, u in re.findall(r"(\d+(?:\.\d+)?)([hms])", s))
 
 
-def test_cura_loads_the_installed_script_and_its_settings(in_cura):
+def test_cura_loads_the_installed_script_and_keeps_its_settings(in_cura):
     r = in_cura
-    assert r["cura_version"].startswith("4.13") and r["plugin_module"] == "PostProcessingPlugin.PostProcessingPlugin"
-    assert r["plugin_file"].startswith("/usr/lib/cura/plugins/PostProcessingPlugin/")
+    assert r["cura_version"].startswith("4.13")
+    assert r["plugin_file"] == "/usr/lib/cura/plugins/PostProcessingPlugin/PostProcessingPlugin.py"
     src = CURA_SCRIPT.read_text().replace("from ..Script import Script", "Script = object")
     ns: dict = {}
     exec(compile(src, str(CURA_SCRIPT), "exec"), ns)
@@ -246,11 +308,10 @@ def test_cura_loads_the_installed_script_and_its_settings(in_cura):
     assert r["label"] == ours["name"]
     assert r["definition_id"] == "SlicerplugCost" and r["registered"] == ["SlicerplugCost"]
     # every setting as Uranium's DefinitionContainer read it: default value (typed), type, label
-    want = {k: [repr(s["default_value"]), s["type"], s["label"]] for k, s in ours["settings"].items()}
-    assert r["defaults"] == want
-    # written to the printer's metadata and restored as after a restart (values come back as strings)
+    assert r["defaults"] == {k: [repr(s["default_value"]), s["type"], s["label"]] for k, s in ours["settings"].items()}
+    # written to the printer's metadata; another printer has none; back, it is restored (values as strings)
     assert "[SlicerplugCost]" in r["stored"] and "timeout_s = 120" in r["stored"]
-    assert r["n_scripts"] == 1
+    assert r["n_scripts_other"] == 0 and r["n_scripts"] == 1
     assert ast.literal_eval(r["restored"]["timeout_s"]) in (120, "120")
     assert ast.literal_eval(r["restored"]["decompose"]) in (False, "False")
 
@@ -258,6 +319,7 @@ def test_cura_loads_the_installed_script_and_its_settings(in_cura):
 @pytest.mark.slicer
 def test_cura_save_adds_the_block_to_engine_gcode(in_cura, cura_gcode):
     layers, out = in_cura["layers"], in_cura["out"]
+    assert in_cura["dialog"] == "QFileDialog"
     assert len(layers) > 10 and layers[2].startswith(";LAYER:0")
     assert len(out) == len(layers)
     assert [i for i, (a, b) in enumerate(zip(layers, out)) if a != b] == [0]  # every toolpath string unchanged
@@ -267,29 +329,46 @@ def test_cura_save_adds_the_block_to_engine_gcode(in_cura, cura_gcode):
     assert head == layers[0] + block + ";POSTPROCESSED\n"
     assert all(line.startswith(";") for line in block.splitlines())
     assert "".join(out).replace(block, "").replace(";POSTPROCESSED\n", "") == cura_gcode.read_text()
-    # the figures are the evaluator's on the same G-code
-    ev = evaluate_gcode(cura_gcode).to_dict()
-    js = json.loads(next(ln for ln in block.splitlines() if ln.startswith("; slicerplug_json "))
-                    .split(" ", 2)[2])
+    # the file Cura wrote is that list (GCodeWriter adds ';SETTING_3' lines only for changed settings)
+    joined = "".join(out)
+    assert in_cura["saved_file"].startswith(joined)
+    assert all(ln.startswith(";SETTING_3 ") for ln in in_cura["saved_file"][len(joined):].splitlines())
+    assert in_cura["out_second_save"] == out  # Cura's ';POSTPROCESSED' guard: not run twice
+
+    # mass and cost with the filament of Cura's printer and material, everything else the evaluator's
+    mat = in_cura["material"]
+    assert mat["id"].startswith("generic_abs") and in_cura["material_set"]
+    diameter, density = float(mat["diameter"]), float(mat["properties"]["density"])
+    per_kg = SPOOL["spool_cost"] * 1000.0 / SPOOL["spool_weight"]
+    assert diameter == 2.85 and density != 1.24  # not slicerplug's defaults, so the test can tell
+    profile = load_profile(None, overrides={"filament_diameter_mm": str(diameter),
+                                            "filament_density_g_cm3": str(density),
+                                            "filament_cost_per_kg": str(per_kg)})
+    ev = evaluate_gcode(cura_gcode, profile=profile).to_dict()
+    js = json.loads(next(ln for ln in block.splitlines() if ln.startswith("; slicerplug_json ")).split(" ", 2)[2])
     assert js["filament_mm"] == pytest.approx(ev["filament_mm"], abs=1e-3)
     assert js["support_filament_mm"] == pytest.approx(ev["support_filament_mm"], abs=1e-3)
-    assert js["mass_g"] == pytest.approx(ev["mass_g"], abs=1e-3)
     assert js["time_s"] == pytest.approx(ev["time_s"], abs=0.1)
     assert ev["support_filament_mm"] > 0 and ev["time_s"] > 60
+    # Cura's own formula (PrintInformation): weight = volume * density, cost = spool cost * weight / spool weight
+    grams = ev["filament_mm"] * math.pi * (diameter / 2) ** 2 * density / 1000.0
+    assert js["mass_g"] == pytest.approx(grams, abs=1e-3) and js["mass_g"] == pytest.approx(ev["mass_g"], abs=1e-3)
+    assert js["cost"] == pytest.approx(SPOOL["spool_cost"] * grams / SPOOL["spool_weight"], abs=1e-3)
+    assert f"diameter {diameter:g} mm, density {density:g} g/cm3, {per_kg:g} per kg" in block
     # the feature table: name, filament_mm, mass_g, cost, time
-    rows = {m[1]: (float(m[2]), _seconds(m[3])) for m in
-            (re.fullmatch(r"; (\w+) +([\d.]+) +[\d.]+ +[\d.]+ +(\d.*s)", ln) for ln in block.splitlines()) if m}
+    rows = {m[1]: (float(m[2]), float(m[3]), _seconds(m[4])) for m in
+            (re.fullmatch(r"; (\w+) +([\d.]+) +([\d.]+) +[\d.]+ +(\d.*s)", ln) for ln in block.splitlines()) if m}
     used = {name: f for name, f in ev["per_feature"].items() if f["filament_mm"] or f["time_s"]}
     assert set(rows) == set(used) | {"total"} and {"support", "travel"} <= set(used)
     for name, f in used.items():
-        assert rows[name][0] == pytest.approx(f["filament_mm"], abs=0.05), name
-        assert rows[name][1] == pytest.approx(f["time_s"], abs=1.0), name
-    assert rows["total"] == (pytest.approx(ev["filament_mm"], abs=0.05), pytest.approx(ev["time_s"], abs=1.0))
-    # what Cura then writes still evaluates the same
-    after = evaluate_gcode("".join(out).encode()).to_dict()["per_feature"]
+        assert rows[name] == (pytest.approx(f["filament_mm"], abs=0.05), pytest.approx(f["mass_g"], abs=0.005),
+                              pytest.approx(f["time_s"], abs=1.0)), name
+    assert rows["total"] == (pytest.approx(ev["filament_mm"], abs=0.05), pytest.approx(ev["mass_g"], abs=0.005),
+                             pytest.approx(ev["time_s"], abs=1.0))
+    # what Cura wrote still evaluates the same
+    after = evaluate_gcode(in_cura["saved_file"].encode(), profile=profile).to_dict()["per_feature"]
     for name, f in ev["per_feature"].items():
         assert after[name]["filament_mm"] == pytest.approx(f["filament_mm"], abs=1e-9)
-    assert in_cura["out_second_save"] == out  # Cura's ';POSTPROCESSED' guard: not run twice
 
 
 @pytest.mark.slicer
@@ -309,6 +388,7 @@ def test_cura_script_failure_keeps_the_gcode_and_logs(in_cura):
     errors = [ln for ln in in_cura["log"] if " - ERROR - " in ln and "[SlicerplugCost] G-code left unchanged" in ln]
     assert len(errors) == 2 and "/nonexistent/slicerplug" in errors[0] and "NUL" in errors[1]
     assert sum("[SlicerplugCost] added the slicerplug block" in ln for ln in in_cura["log"]) == 3
+    assert not any("could not read the material" in ln for ln in in_cura["log"])
 
 
 def test_insert_block_places_at_boundaries():
