@@ -45,7 +45,6 @@ from slicerplug.slicers import cura_resource_dirs
 SYSTEM_PYTHON = "/usr/bin/python3"  # the interpreter Debian's cura and python3-uranium are built for
 INSTALLED_DEFINITIONS = Path("/usr/share/cura/resources/definitions")
 ENGINE = shutil.which("CuraEngine")
-CURA_VERSION = "4.13"  # Debian's Cura 4.13 keeps its user data in ~/.local/share/cura/4.13
 BEGIN, END = "; slicerplug begin\n", "; slicerplug end\n"
 NO_NETWORK = ("Toolbox", "CuraDrive", "DigitalLibrary", "UM3NetworkPrinting", "SliceInfoPlugin",
               "FirmwareUpdateChecker", "UpdateChecker", "SentryLogger", "USBPrinting")
@@ -62,6 +61,16 @@ def _clean_env(home: Path | None = None) -> dict[str, str]:
         runtime.mkdir(mode=0o700, exist_ok=True)
         env.update(HOME=str(home), XDG_RUNTIME_DIR=str(runtime))
     return env
+
+
+@lru_cache(maxsize=None)
+def cura_version() -> str | None:
+    """The version of Cura that ``/usr/bin/python3`` imports, or None."""
+    if cura_missing():
+        return None
+    code = "from cura.ApplicationMetadata import CuraVersion; print(CuraVersion)"
+    r = subprocess.run([SYSTEM_PYTHON, "-c", code], capture_output=True, text=True, timeout=60, env=_clean_env())
+    return r.stdout.strip() or None
 
 
 @lru_cache(maxsize=None)
@@ -260,17 +269,21 @@ def in_cura(cura_gcode, tmp_path_factory) -> dict:
     exe = shutil.which("slicerplug")
     if exe is None:
         pytest.skip("the slicerplug entry point is not on PATH (pip install -e .)")
+    version = cura_version() or ""
+    if not version.startswith("4."):
+        pytest.skip(f"the driver uses Cura 4's API (PyQt5); {SYSTEM_PYTHON} has Cura {version or '?'}")
+    folder = ".".join(version.split(".")[:2])  # Cura keeps its user files in ~/.config/cura/4.13 and so on
     d = tmp_path_factory.mktemp("incura")
     home = d / "home"
-    config = home / ".config" / "cura" / CURA_VERSION
+    config = home / ".config" / "cura" / folder
     config.mkdir(parents=True)
     (config / "cura.cfg").write_text(f"[general]\nversion = 7\ndisabled_plugins = {','.join(NO_NETWORK)}\n\n"
                                      "[view]\nopengl_version_detect = force_modern\n")
-    data = home / ".local" / "share" / "cura" / CURA_VERSION
+    data = home / ".local" / "share" / "cura" / folder
     data.mkdir(parents=True)  # as Cura leaves it after its first start
     env = _clean_env(home)
     r = subprocess.run([exe, "install-cura-script"], capture_output=True, text=True, env=env, timeout=120)
-    assert r.returncode == 0, r.stderr  # found ~/.local/share/cura/4.13 by itself
+    assert r.returncode == 0, r.stderr  # found ~/.local/share/cura/<version> by itself
     installed = data / "scripts" / "SlicerplugCost.py"
     assert f'_SLICERPLUG_COMMAND = ["{sys.executable}", "-m", "slicerplug"]' in installed.read_text()
     layers = cura_layers(cura_gcode.read_text())
