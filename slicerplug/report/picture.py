@@ -23,7 +23,7 @@ import numpy as np
 
 PALETTE = ["#4e79a7", "#f28e2b", "#59a14f", "#e15759", "#76b7b2", "#edc948", "#b07aa1", "#ff9da7",
            "#9c755f", "#bab0ac"]
-MAX_FACES = 24000  # faces drawn per picture (all parts, before culling); more are decimated
+MAX_FACES = 20000  # faces drawn per picture (all parts, before culling); more are decimated
 BED_RGB = (0.86, 0.87, 0.88)
 GRID_RGB = (0.74, 0.75, 0.77)
 
@@ -139,19 +139,17 @@ def voxel_surface(occ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def shade(normals: np.ndarray, color_rgb: np.ndarray, *, light: np.ndarray | None = None,
           fill: np.ndarray | None = None) -> np.ndarray:
-    """Lambert shading with a key and a weaker fill light.
+    """Lambert shading with a key light and a weaker fill light, never darker than half the colour.
 
     normals : (f, 3) unit; color_rgb : (3,) or (f, 3) in 0..1; light, fill : (3,) directions
-    towards the lights (default: key from the upper left front, fill from the right) -> (f, 4) RGBA.
+    towards the lights (default: key from above on the left, fill from the front right) -> (f, 4) RGBA.
     """
     n = np.asarray(normals, dtype=np.float64)
-    key = np.array([-0.4, -0.6, 0.7]) if light is None else np.asarray(light, dtype=np.float64)
-    key = key / np.linalg.norm(key)
-    if fill is None:
-        fill = np.cross(key, [0.0, 0.0, 1.0]) if abs(key[2]) < 0.99 else np.array([1.0, 0.0, 0.0])
-    fill = np.asarray(fill, dtype=np.float64) / np.linalg.norm(fill)
-    lam = np.clip(n @ key, 0.0, 1.0)
-    k = np.minimum(0.45 + 0.5 * lam + 0.18 * np.clip(n @ fill, 0.0, 1.0), 1.0)[:, None]  # never past the colour
+    key = np.array([-0.4, -0.3, 1.0]) if light is None else np.asarray(light, dtype=np.float64)
+    fill = np.array([0.6, -1.0, 0.3]) if fill is None else np.asarray(fill, dtype=np.float64)
+    key, fill = key / np.linalg.norm(key), fill / np.linalg.norm(fill)
+    k = 0.48 + 0.45 * np.clip(n @ key, 0.0, 1.0) + 0.2 * np.clip(n @ fill, 0.0, 1.0)
+    k = np.minimum(k, 1.0)[:, None]  # never past the colour itself
     rgb = np.clip(np.broadcast_to(np.asarray(color_rgb, dtype=np.float64), (len(n), 3)) * k, 0.0, 1.0)
     return np.hstack([rgb, np.ones((len(rgb), 1))])
 
@@ -170,28 +168,35 @@ def cluster_decimate(vertices: np.ndarray, faces: np.ndarray, *, max_faces: int)
     """Vertex-clustering decimation to at most about ``max_faces`` faces (a picture's worth).
 
     vertices : (v, 3); faces : (f, 3) -> (v', 3), (f', 3). Vertices in one cell of a regular grid
-    merge into their mean; faces that collapse or repeat are dropped. Meshes already small enough
-    are returned as they are.
+    that face the same way (the dominant axis of their normal, with its sign) merge into their
+    mean, so the two sides of a wall thinner than a cell stay apart; faces that collapse or repeat
+    are dropped. Meshes already small enough are returned as they are.
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     if len(f) <= max_faces:
         return v, f
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # area-weighted face normals
+    vn = np.stack([np.bincount(f.ravel(), weights=np.repeat(fn[:, k], 3), minlength=len(v)) for k in range(3)],
+                  axis=1)
+    axis = np.abs(vn).argmax(axis=1)
+    facing = 2 * axis + (vn[np.arange(len(v)), axis] > 0)  # 0..5
     lo = v.min(axis=0)
     size = float(np.ptp(v, axis=0).max()) or 1.0
     cells_per_side = 1.6 * np.sqrt(max_faces)
     best = (v, f)
     for _ in range(6):
-        key = np.floor((v - lo) / (size / cells_per_side)).astype(np.int64)
-        _, cluster, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-        cluster = cluster.ravel()
-        nv = np.zeros((len(counts), 3))
-        np.add.at(nv, cluster, v)
+        cell = np.floor((v - lo) / (size / cells_per_side)).astype(np.int64)
+        side = int(cell.max()) + 1
+        key = ((cell[:, 0] * side + cell[:, 1]) * side + cell[:, 2]) * 6 + facing
+        _, cluster, counts = np.unique(key, return_inverse=True, return_counts=True)
+        nv = np.stack([np.bincount(cluster, weights=v[:, k], minlength=len(counts)) for k in range(3)], axis=1)
         nv /= counts[:, None]
         nf = cluster[f]
         ok = (nf[:, 0] != nf[:, 1]) & (nf[:, 1] != nf[:, 2]) & (nf[:, 0] != nf[:, 2])
         nf = nf[ok]
-        _, first = np.unique(np.sort(nf, axis=1), axis=0, return_index=True)
+        srt = np.sort(nf, axis=1)
+        _, first = np.unique((srt[:, 0] * len(counts) + srt[:, 1]) * len(counts) + srt[:, 2], return_index=True)
         nf = nf[np.sort(first)]
         best = (nv, nf)
         if len(nf) <= max_faces:
@@ -203,7 +208,7 @@ def cluster_decimate(vertices: np.ndarray, faces: np.ndarray, *, max_faces: int)
 def _closed(faces: np.ndarray) -> bool:
     """faces : (f, 3) -> True when every edge is shared by exactly two faces."""
     e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    _, counts = np.unique(e, axis=0, return_counts=True)
+    _, counts = np.unique(e[:, 0] * (int(faces.max()) + 1) + e[:, 1], return_counts=True)
     return bool(len(counts)) and bool(np.all(counts == 2))
 
 
@@ -226,6 +231,7 @@ class _Solid:
 def _solid(vertices: np.ndarray, faces: np.ndarray, color, max_faces: int) -> _Solid:
     import matplotlib.colors as mcolors
 
+    closed = _closed(np.asarray(faces, dtype=np.int64))  # of the mesh as given: clustering keeps the winding
     v, f = cluster_decimate(vertices, faces, max_faces=max_faces)
     tri = v[f]
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -234,7 +240,7 @@ def _solid(vertices: np.ndarray, faces: np.ndarray, color, max_faces: int) -> _S
         n = -n
     norm = np.linalg.norm(n, axis=1, keepdims=True)
     n = np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
-    return _Solid(tri, n, np.array(mcolors.to_rgb(color)), _closed(f) and signed_volume != 0.0)
+    return _Solid(tri, n, np.array(mcolors.to_rgb(color)), closed and signed_volume != 0.0)
 
 
 def _check_mesh(vertices, faces, what: str) -> tuple[np.ndarray, np.ndarray]:
@@ -256,8 +262,9 @@ def _check_mesh(vertices, faces, what: str) -> tuple[np.ndarray, np.ndarray]:
 def _project(solids: list[_Solid], basis: np.ndarray):
     """Front faces of ``solids`` seen through ``basis`` (3, 3), far first:
     polys (f, 3, 2), rgba (f, 4)."""
-    light = np.array([-0.45, 0.55, 0.7]) @ basis  # camera-fixed: key upper left in front, fill right
-    fill = np.array([0.8, -0.1, 0.6]) @ basis
+    right, _, toward = basis  # key from above, on the viewer's left; fill from the front right:
+    light = -0.4 * right + 0.3 * toward + np.array([0.0, 0.0, 1.0])  # tops bright, two sides apart
+    fill = toward + 0.6 * right
     polys, rgba, depth = [], [], []
     for s in solids:
         facing = s.normals @ basis[2]
@@ -274,7 +281,7 @@ def _project(solids: list[_Solid], basis: np.ndarray):
     return polys[order], rgba[order]
 
 
-def _visible_share(solids: list[_Solid], basis: np.ndarray, *, grid: int = 56, samples: int = 4000) -> np.ndarray:
+def _visible_share(solids: list[_Solid], basis: np.ndarray, *, grid: int = 48, samples: int = 3000) -> np.ndarray:
     """(k,) for each solid, the share of its own silhouette cells (``grid`` x ``grid`` over the view)
     where it is the nearest surface: 1 = nothing hides it, 0 = hidden."""
     rng = np.random.default_rng(0)
@@ -309,17 +316,26 @@ def _visible_share(solids: list[_Solid], basis: np.ndarray, *, grid: int = 56, s
     return share
 
 
-def _best_view(solids: list[_Solid], views) -> tuple[float, float]:
-    """The (elev, azim) of ``views`` in which the least visible solid shows most (first on ties)."""
+def _best_view(solids: list[_Solid], azimuths, elevations) -> tuple[float, float]:
+    """The (elev, azim) in which the least visible solid shows most: every azimuth at the first
+    elevation, then the other elevations at the two best azimuths. An earlier candidate wins
+    unless a later one is better by more than 0.02 (of the visible share)."""
     if len(solids) < 2:
-        return views[0]
-    best, best_score = views[0], -1.0
-    for view in views:
-        share = _visible_share(solids, view_basis(*view))
-        score = float(share.min()) + 0.25 * float(share.mean())
-        if score > best_score + 0.02:
-            best, best_score = view, score
-    return best
+        return elevations[0], azimuths[0]
+
+    def pick(views):
+        scores = {}
+        best = views[0]
+        for v in views:
+            share = _visible_share(solids, view_basis(*v))
+            scores[v] = float(share.min()) + 0.25 * float(share.mean())
+            if scores[v] > scores[best] + 0.02:
+                best = v
+        return best, scores
+
+    best, scores = pick([(elevations[0], a) for a in azimuths])
+    runner_up = [v for v in sorted(scores, key=scores.get, reverse=True) if v != best][:1]
+    return pick([best] + [(e, a) for _, a in [best, *runner_up] for e in elevations[1:]])[0]
 
 
 def _draw(ax, polys: np.ndarray, rgba: np.ndarray, *, zorder: float = 2.0) -> None:
@@ -327,7 +343,7 @@ def _draw(ax, polys: np.ndarray, rgba: np.ndarray, *, zorder: float = 2.0) -> No
 
     # edges in the face colour close the hairline seams antialiasing leaves between triangles
     ax.add_collection(PolyCollection(polys, facecolors=rgba, edgecolors=rgba, linewidths=0.8,
-                                     antialiased=True, zorder=zorder))
+                                     antialiased=True, zorder=zorder), autolim=False)
 
 
 def _frame_axes(ax, points: np.ndarray, *, margin: float = 0.04) -> None:
@@ -362,7 +378,7 @@ def _draw_bed(ax, lo: np.ndarray, hi: np.ndarray, basis: np.ndarray) -> np.ndarr
     corners = np.array([[lo[0], lo[1], 0.0], [hi[0], lo[1], 0.0], [hi[0], hi[1], 0.0], [lo[0], hi[1], 0.0]])
     c2 = (corners @ basis.T)[:, :2]
     ax.add_collection(PolyCollection([c2], facecolors=[BED_RGB], edgecolors=[(0.55, 0.56, 0.58)],
-                                     linewidths=1.0, zorder=0))
+                                     linewidths=1.0, zorder=0), autolim=False)
     step = _nice_step(float((hi - lo).max()))
     lines = []
     for x in np.arange(np.ceil(lo[0] / step) * step, hi[0], step):
@@ -371,7 +387,7 @@ def _draw_bed(ax, lo: np.ndarray, hi: np.ndarray, basis: np.ndarray) -> np.ndarr
         lines.append([[lo[0], y, 0.0], [hi[0], y, 0.0]])
     if lines:
         seg = (np.asarray(lines) @ basis.T)[:, :, :2]
-        ax.add_collection(LineCollection(seg, colors=[GRID_RGB], linewidths=0.5, zorder=1))
+        ax.add_collection(LineCollection(seg, colors=[GRID_RGB], linewidths=0.5, zorder=1), autolim=False)
     return c2
 
 
@@ -457,19 +473,22 @@ def _wrap(title: str, width_px: int, fontsize: float) -> str:
     return "\n".join(textwrap.wrap(title, chars)) if title else ""
 
 
-EXPLODE_VIEWS = tuple((e, a) for e in (28, 42, 16) for a in (-60, -30, -120, -150, 30, 60, 120, 150))
+EXPLODE_AZIMUTHS = (-60, -30, -45, -120, -150, -135, 30, 60, 45, 120, 150, 135)  # 3/4 views only
+EXPLODE_ELEVATIONS = (28, 42, 16)
 PLATE_VIEW = (35.0, -72.0)
 
 
 def decomposition_picture(parts: list[PicturePart], *, title: str = "", width_px: int = 1100,
                           height_px: int = 560, explode: float = 0.22, max_faces: int = MAX_FACES,
-                          views=EXPLODE_VIEWS, plate_view=PLATE_VIEW, labels: bool = True) -> bytes:
+                          azimuths=EXPLODE_AZIMUTHS, elevations=EXPLODE_ELEVATIONS, plate_view=PLATE_VIEW,
+                          labels: bool = True) -> bytes:
     """PNG of a 3D decomposition in two panels: the parts exploded (input frame) and on the plate.
 
     parts : :class:`PicturePart` (vertices (v, 3) input frame, faces (f, 3), colour, to_print_frame (4, 4));
     title : shown on top, wrapped to the width (the caller quotes the summary's ``estimated_saving``);
-    explode : how far the farthest part moves, as a share of the model's size; views : (elev, azim)
-    candidates for panel 1, the one in which the least visible part shows most wins; plate_view :
+    explode : how far the farthest part moves, as a share of the model's size; azimuths, elevations :
+    the views tried for panel 1 (degrees), the one in which the least visible part shows most wins,
+    the first of each on ties; plate_view :
     (elev, azim) of panel 2; labels : each part's ``label`` under it on the plate.
     """
     if not parts:
@@ -493,7 +512,7 @@ def decomposition_picture(parts: list[PicturePart], *, title: str = "", width_px
     panel_h = top - 0.05
 
     exploded = _exploded(solids, ups, explode=explode)
-    view = _best_view(exploded, list(views))
+    view = _best_view(exploded, tuple(azimuths), tuple(elevations))
     basis = view_basis(*view)
     ax = fig.add_axes([0.005, 0.05, 0.49, panel_h])
     polys, rgba = _project(exploded, basis)
