@@ -1,7 +1,7 @@
 """G-code: what a sliced file costs — filament, mass, money and planner time per feature and layer.
 
 - :func:`evaluate_gcode` / :class:`GcodeCost` (:mod:`.evaluate`) — the streaming evaluator.
-- :mod:`.lex` — chunked numpy tokenizer and the file/stream reader (:func:`~.lex.iter_chunks`).
+- :mod:`.lex` — chunked numpy tokenizer; :mod:`.reading` — chunks of whole lines from a file or stream.
 - :mod:`.config` — embedded slicer configs and slicer-reported totals (:class:`~.config.EmbeddedInfo`).
 - :mod:`.features` — feature-type and layer markers of the slicers, normalised.
 - :mod:`.machine` — machine state across the rare commands (modes, ``M20x`` limits, tool changes).

@@ -21,7 +21,7 @@ from typing import Iterable
 
 import numpy as np
 
-from . import lex
+from . import lex, reading
 from ..errors import GcodeError
 from .arcs import expand_arcs
 from .config import EmbeddedInfo
@@ -346,7 +346,7 @@ def _take(b: Blocks, sl) -> Blocks:
 
 def evaluate_gcode(source: str | os.PathLike | Iterable[bytes | str], *, profile: PrinterProfile | None = None,
                    planner: bool = True, junction: Junction | str | None = None,
-                   chunk_bytes: int = lex.CHUNK_BYTES) -> GcodeCost:
+                   chunk_bytes: int = reading.CHUNK_BYTES) -> GcodeCost:
     """Filament, volume, mass, money and print time of a G-code file, per feature and per layer.
 
     ``source``: a path (``.gz`` allowed), bytes, a binary/text stream, or an iterable of lines.
@@ -367,7 +367,7 @@ def evaluate_gcode(source: str | os.PathLike | Iterable[bytes | str], *, profile
 
 
 def _evaluate_impl(source, profile, *, planner, junction, chunk_bytes) -> GcodeCost:
-    name = lex.source_name(source)
+    name = reading.source_name(source)
     info = EmbeddedInfo()
     if isinstance(source, (str, os.PathLike)):
         prescan(os.fspath(source), info)
@@ -375,7 +375,7 @@ def _evaluate_impl(source, profile, *, planner, junction, chunk_bytes) -> GcodeC
     first = True
     saw_any = False
     status: dict = {}
-    for buf, name in lex.iter_chunks(source, chunk_bytes=chunk_bytes, status=status):
+    for buf, name in reading.iter_chunks(source, chunk_bytes=chunk_bytes, status=status):
         info.scan(buf, first=first)
         if ev is None:
             info.finish()

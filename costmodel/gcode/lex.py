@@ -12,15 +12,10 @@ word is not a letter followed by a number (Klipper's ``SET_VELOCITY_LIMIT …``)
 """
 from __future__ import annotations
 
-import gzip
-import io
-import os
 from dataclasses import dataclass
-from typing import Iterable, Iterator
+from typing import Iterable
 
 import numpy as np
-
-from ..errors import GcodeError
 
 PARAMS = "XYZEFIJRPST"
 """Words whose values are returned, in column order of :attr:`Tokens.values`."""
@@ -53,9 +48,6 @@ for _n in range(15, -1, -1):
     _CTZ16_FIRST[1 << _n:: 1 << (_n + 1)] = _n
 _BYTEMASK = np.array([(1 << (8 * n)) - 1 if n < 8 else (1 << 64) - 1 for n in range(9)], np.uint64)
 _POW10 = 10.0 ** np.arange(9)
-
-CHUNK_BYTES = 1 << 20
-
 
 @dataclass
 class Tokens:
@@ -123,18 +115,21 @@ _ADD = np.uint64(0x7676767676767676)
 _HIGH = np.uint64(0x8080808080808080)
 
 
+_CTZ8 = np.full(256, 8, np.int64)  # index of the lowest set bit of a byte, 8 if none
+for _n in range(1, 256):
+    _CTZ8[_n] = (_n & -_n).bit_length() - 1
+_GATHER_HIGH_BITS = np.uint64(0x0102040810204080)  # moves bit 8k to bit 56+k (k = 0..7)
+
+
 def _digit_run(t: np.ndarray) -> np.ndarray:
     """Number of leading decimal digits (0..8) of words already reduced by ``'0'`` per byte.
 
     A byte is a digit when its value is < 10: ``(v & 0x7f) + 0x76`` sets the high bit of every
-    byte >= 10 without carrying into the next byte; the lowest flagged byte is found from the float
-    exponent of the isolated lowest set bit.
+    byte >= 10 without carrying into the next byte; one multiplication gathers the eight flags into
+    the top byte (bit k = byte k is not a digit), and a table gives the lowest set bit.
     """
     flags = (((t & _LOW7) + _ADD) | t) & _HIGH
-    low = flags & (~flags + np.uint64(1))
-    _, e = np.frexp(low.astype(np.float64))
-    q = (e.astype(np.int64) >> 3) - 1
-    return np.where(flags == 0, 8, q)
+    return _CTZ8[((flags >> np.uint64(7)) * _GATHER_HIGH_BITS) >> np.uint64(56)]
 
 
 def parse_numbers(a: np.ndarray, pos: np.ndarray) -> np.ndarray:
@@ -213,6 +208,10 @@ def tokenize(buf: bytes, *, want: str = PARAMS) -> Tokens:
             if not bl.any():
                 break
             fnb[bl] += 1
+    if n and b"\t" not in buf:
+        tok = _tokenize_spaced(buf, a, nl, starts, ends, code_ends, fnb, want)
+        if tok is not None:
+            return tok
     if n and len(want) <= _FEW_MAX:
         tok = _tokenize_few(buf, a, nl, starts, ends, code_ends, fnb, want)
         if tok is not None:
@@ -261,6 +260,81 @@ def tokenize(buf: bytes, *, want: str = PARAMS) -> Tokens:
     return Tokens(buf=buf, cmd=cmd, values=values, starts=starts, ends=ends, code_ends=code_ends)
 
 
+def _number_ends(a: np.ndarray, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`parse_numbers` that also returns where each number stops (the byte after its last
+    digit, or after the sign / dot when there is no digit). Same arguments; returns
+    ``(values (k,) float64, ends (k,) int64)``."""
+    first = a[pos]
+    neg = first == 45
+    pos = pos + (neg | (first == 43))
+    u = _u64_view(a)
+    t1 = u[pos] - _ZEROS
+    q1 = _digit_run(t1)
+    after = pos + q1
+    hasdot = a[after] == 46
+    t2 = u[after + 1] - _ZEROS
+    q2 = _digit_run(t2) * hasdot
+    value = _parse8(t1, q1).astype(np.float64)
+    if hasdot.any():
+        value += _parse8(t2, q2).astype(np.float64) / _POW10[q2]
+    end = after + hasdot + q2
+    bad = (q1 + q2 == 0) | (q1 == 8) | (q2 == 8)  # 8 digits: maybe more; the general path decides
+    value[bad] = np.nan
+    np.negative(value, out=value, where=neg)
+    return value, np.where(bad, -1, end)
+
+
+# bytes that may end a word: end of line, blank, comment, padding
+_WORD_END = np.zeros(256, bool)
+_WORD_END[[0, 10, 13, 32, 40, 59]] = True
+
+
+_TEXT_COMMANDS = np.array([command_key("M", 117), command_key("M", 118)], np.int32)  # messages: free text
+
+
+def _tokenize_spaced(buf, a, nl, starts, ends, code_ends, fnb, want):
+    """:func:`tokenize` for G-code whose words are separated by single blanks (what slicers write):
+    the words are found from one scan for spaces, and every number must end at a blank, a comment or
+    the line end. None when a chunk does not look so (line numbers, packed words ``X1Y2``, 8-digit
+    numbers, checksums): the byte-by-byte paths handle those."""
+    n = nl.size
+    N = len(buf)
+    c0 = a[fnb]
+    up0 = c0 & np.uint8(0xDF)
+    if (up0 == 78).any():  # 'N' line numbers
+        return None
+    has_code = fnb < code_ends
+    iscmd = ((up0 == 71) | (up0 == 77) | (up0 == 84)) & has_code & ((_CLASS[a[fnb + 1]] & _C_NUMSTART) != 0)
+    cl = np.flatnonzero(iscmd)
+    cv, cend = _number_ends(a, fnb[cl] + 1)
+    if not _WORD_END[a[cend]].all() or (cend < 0).any():
+        return None
+    okc = (cv >= 0) & (cv < 65536)
+    cmd = np.full(n, -1, np.int32)
+    cl, cv = cl[okc], cv[okc]
+    cmd[cl] = (up0[cl].astype(np.int32) << 16) | cv.astype(np.int32)
+    cmd[has_code & (cmd < 0)] = -2
+    values = np.full((len(PARAMS), n), np.nan)
+    body = a[:N]
+    L = np.flatnonzero(body == 32) + 1  # a word starts after a blank
+    lid = np.searchsorted(nl, L)
+    ok = (L < code_ends[lid]) & (L != fnb[lid]) & (cmd[lid] >= 0)
+    L, lid = L[ok], lid[ok]
+    letter = (_CLASS[a[L]] & _C_LETTER) != 0
+    junk = ~letter & ~_WORD_END[a[L]]  # "*71", "5Y2": a line the blank scan cannot read word by word
+    if junk.any() and not np.isin(cmd[lid[junk]], _TEXT_COMMANDS).all():
+        return None
+    ok = letter & ((_CLASS[a[L + 1]] & _C_NUMSTART) != 0)
+    L, lid = L[ok], lid[ok]
+    v, vend = _number_ends(a, L + 1)
+    if (vend < 0).any() or not _WORD_END[a[vend]].all():
+        return None
+    col = _letter_table(want)[a[L]]
+    sel = col >= 0
+    values[col[sel], lid[sel]] = v[sel]
+    return Tokens(buf=buf, cmd=cmd, values=values, starts=starts, ends=ends, code_ends=code_ends)
+
+
 def _tokenize_few(buf, a, nl, starts, ends, code_ends, fnb, want):
     """:func:`tokenize` for a few words: commands from the first byte of each line, then one
     byte comparison per wanted letter (faster than classifying every byte). None when a line
@@ -303,140 +377,7 @@ def _tokenize_few(buf, a, nl, starts, ends, code_ends, fnb, want):
     return Tokens(buf=buf, cmd=cmd, values=values, starts=starts, ends=ends, code_ends=code_ends)
 
 
-# --------------------------------------------------------------------------------------- reading
-def _open_source(source) -> tuple[Iterator[bytes], str]:
-    """An iterator of raw byte pieces and a display name for ``source``."""
-    if isinstance(source, (str, os.PathLike)):
-        name = os.fspath(source)
-        try:
-            fh = open(name, "rb")
-        except OSError as exc:
-            raise GcodeError(f"{name}: cannot read G-code ({exc.strerror or exc})") from None
-        head = fh.read(2)
-        fh.seek(0)
-        if head == b"\x1f\x8b":
-            fh = gzip.GzipFile(fileobj=fh)
-
-        def gen(fh=fh):
-            with fh:
-                while True:
-                    try:
-                        piece = fh.read(CHUNK_BYTES)
-                    except (OSError, EOFError, gzip.BadGzipFile) as exc:
-                        raise GcodeError(f"{name}: cannot read G-code ({exc})") from None
-                    if not piece:
-                        return
-                    yield piece
-
-        return gen(), name
-    if isinstance(source, (bytes, bytearray, memoryview)):
-        data = bytes(source)
-        return iter([data[i:i + CHUNK_BYTES] for i in range(0, len(data), CHUNK_BYTES)] or [b""]), "<bytes>"
-    if isinstance(source, io.IOBase) or hasattr(source, "read"):
-        name = getattr(source, "name", "<stream>")
-
-        def gen_stream():
-            while True:
-                piece = source.read(CHUNK_BYTES)
-                if not piece:
-                    return
-                yield piece.encode("utf-8", "replace") if isinstance(piece, str) else bytes(piece)
-
-        return gen_stream(), str(name)
-    try:
-        it = iter(source)
-    except TypeError:
-        raise GcodeError(f"{source!r}: not a path, bytes or an iterable of lines") from None
-
-    def gen_iter():
-        for piece in it:
-            if isinstance(piece, str):
-                piece = piece.encode("utf-8", "replace")
-            elif not isinstance(piece, (bytes, bytearray, memoryview)):
-                raise GcodeError(f"<lines>: expected str or bytes lines, got {type(piece).__name__}")
-            yield bytes(piece)
-
-    return gen_iter(), "<lines>"
-
-
-def _looks_binary(piece: bytes) -> str | None:
-    """Why ``piece`` (the first bytes of a file) is not text G-code, or None."""
-    if piece.startswith(b"GCDE"):
-        return "binary G-code (.bgcode) is not supported; export ASCII G-code"
-    sample = piece[:65536]
-    if not sample:
-        return None
-    arr = np.frombuffer(sample, np.uint8)
-    if np.count_nonzero(arr == 0):
-        return "binary data (NUL bytes), not G-code"
-    ctrl = (arr < 32) & (arr != 9) & (arr != 10) & (arr != 13)
-    if ctrl.mean() > 0.01:
-        return "binary data, not G-code"
-    return None
-
-
-MAX_LINE_BYTES = 1 << 16
-
-
-def iter_chunks(source, *, chunk_bytes: int = CHUNK_BYTES, status: dict | None = None
-                ) -> Iterator[tuple[bytes, str]]:
-    """Chunks of whole lines (each ending with ``\\n``) from ``source``, and its display name.
-
-    Memory is bounded by ``chunk_bytes`` plus one line; a line longer than 64 KiB is cut (its rest
-    becomes new lines — such a line is garbage for G-code anyway). ``status["unterminated"]`` is
-    set when the last line has no newline (a cut file).
-    """
-    pieces, name = _open_source(source)
-    carry = b""
-    checked = False
-    pending: list[bytes] = []
-    pending_len = 0
-    for piece in pieces:
-        if not checked and piece:
-            why = _looks_binary(piece)
-            if why:
-                raise GcodeError(f"{name}: {why}")
-            checked = True
-        pending.append(piece)
-        pending_len += len(piece)
-        if pending_len < chunk_bytes:
-            continue
-        data = carry + b"".join(pending)
-        pending, pending_len = [], 0
-        cut = data.rfind(b"\n")
-        if cut < 0:
-            if len(data) > MAX_LINE_BYTES:
-                yield data + b"\n", name
-                carry = b""
-            else:
-                carry = data
-            continue
-        yield data[: cut + 1], name
-        carry = data[cut + 1:]
-        if len(carry) > MAX_LINE_BYTES:
-            yield carry + b"\n", name
-            carry = b""
-    data = carry + b"".join(pending)
-    if data:
-        if not checked:
-            why = _looks_binary(data)
-            if why:
-                raise GcodeError(f"{name}: {why}")
-        if not data.endswith(b"\n"):
-            data += b"\n"
-            if status is not None:
-                status["unterminated"] = True
-        yield data, name
-
-
-def source_name(source) -> str:
-    if isinstance(source, (str, os.PathLike)):
-        return os.fspath(source)
-    return getattr(source, "name", "<lines>")
-
-
-__all__ = ["PARAMS", "PARAM_COLUMN", "Tokens", "tokenize", "parse_numbers", "iter_chunks", "command_key",
-           "command_name", "CHUNK_BYTES"]
+__all__ = ["PARAMS", "PARAM_COLUMN", "Tokens", "tokenize", "parse_numbers", "command_key", "command_name"]
 
 
 def _iter_lines_debug(buf: bytes) -> Iterable[str]:  # pragma: no cover - debugging aid

@@ -64,7 +64,8 @@ class Blocks:
         return int(self.feed_mm_s.shape[0])
 
 
-_STATIC = ("dist", "cruise", "accel", "safe", "jmax2", "labels", "feed", "vaxis", "unit")
+_STATIC = ("dist", "cruise", "accel", "safe", "jmax2", "labels")
+_BIG = 1e300  # stands for "no limit" in the branch-free blends below (finite, so 0 * _BIG == 0)
 
 
 @dataclass
@@ -82,103 +83,126 @@ class _Carry:
 
 
 def _jerk_value(v_exit: np.ndarray, v_entry: np.ndarray) -> np.ndarray:
-    """Marlin's per-axis jerk, distinguishing coasting from reversal."""
-    up = v_exit > v_entry
-    coast_up = (v_entry > 0) | (v_exit < 0)
-    coast_dn = (v_entry < 0) | (v_exit > 0)
-    return np.where(up, np.where(coast_up, v_exit - v_entry, np.maximum(v_exit, -v_entry)),
-                    np.where(coast_dn, v_entry - v_exit, np.maximum(-v_exit, v_entry)))
+    """Marlin's per-axis jerk: ``|v_exit - v_entry|`` while the axis coasts on in one direction,
+    ``max(|v_exit|, |v_entry|)`` when it reverses. Both in one expression: for equal signs the
+    difference is the smaller of the two, for opposite signs the larger magnitude is."""
+    return np.minimum(np.abs(v_exit - v_entry), np.maximum(np.abs(v_exit), np.abs(v_entry)))
+
+
+def _column(a: np.ndarray, j: int):
+    """Column ``j`` of an (n, k) limit array: a float when it is one value broadcast over the rows."""
+    c = a[:, j]
+    if c.shape[0] and c.strides[0] == 0:
+        return float(c[0])
+    return c
+
+
+def _blend(mask: np.ndarray, a, b):
+    """``np.where(mask, a, b)`` for finite ``a``, ``b`` without branches (exact: ``x * 1 + y * 0``)."""
+    m = mask.astype(np.float64)
+    return a * m + b * (1.0 - m)
+
+
+def _shifted(x: np.ndarray, first) -> np.ndarray:
+    """``x`` moved one row down, ``first`` in front: the previous block's value for each block."""
+    out = np.empty_like(x)
+    out[1:] = x[:-1]
+    out[0] = first
+    return out
 
 
 def block_statics(b: Blocks, carry: _Carry, junction: Junction) -> dict[str, np.ndarray]:
-    """Per-block length, cruise speed, acceleration, safe speed and squared max entry speed."""
+    """Per-block length, cruise speed, acceleration, safe speed and squared max entry speed.
+
+    All (n,) float: ``dist`` (XYZ length, or |E| for an E-only move), ``cruise`` (the feedrate scaled
+    down so no axis exceeds its limit), ``accel``, ``safe`` (the jerk-limited speed from and to rest),
+    ``jmax2`` (squared junction speed with the previous block). Work is done column by column on
+    contiguous (n,) arrays, with ``np.minimum``/``np.maximum`` and arithmetic blends instead of
+    ``np.where`` on data-dependent masks (branch-free, several times faster).
+    """
     d = b.delta_mm
     n = b.n
+    cols = [np.ascontiguousarray(d[:, j]) for j in range(4)]
     with np.errstate(all="ignore"):
-        lxyz = np.sqrt(np.einsum("ij,ij->i", d[:, :3], d[:, :3]))
+        lxyz = np.sqrt(cols[0] * cols[0] + cols[1] * cols[1] + cols[2] * cols[2])
         e_only = lxyz <= 0
-        dist = np.where(e_only, np.abs(d[:, 3]), lxyz)
-        inv = np.where(dist > 0, 1.0 / dist, 0.0)
+        dist = lxyz.copy()
+        if e_only.any():
+            dist[e_only] = np.abs(cols[3][e_only])
+        inv = 1.0 / dist
+        inv[~(dist > 0)] = 0.0
         feed = np.maximum(b.feed_mm_s, 1e-3)
-        vaxis = feed[:, None] * d * inv[:, None]
-        av = np.abs(vaxis)
-        ratio = np.where(av > 0, b.max_feed_mm_s / np.where(av > 0, av, 1.0), np.inf)
-        factor = np.minimum(1.0, ratio.min(axis=1))
-        factor = np.where(np.isfinite(factor) & (factor > 0), factor, 1.0)
+        fi = feed * inv
+        vaxis = [fi * c for c in cols]
+        av = [np.abs(v) for v in vaxis]
+        factor = np.ones(n)
+        for j in range(4):  # no axis above its feedrate limit (an idle axis, 0/0, is ignored by fmin)
+            np.fmin(factor, _column(b.max_feed_mm_s, j) / av[j], out=factor)
+        factor[~(factor > 0) | ~np.isfinite(factor)] = 1.0
         cruise = feed * factor
-        vaxis = vaxis * factor[:, None]
-        av = av * factor[:, None]
+        vaxis = [v * factor for v in vaxis]
+        av = [v * factor for v in av]
         accel = np.maximum(b.accel_mm_s2, 1e-3)
-        udir = np.abs(d) * inv[:, None]
+        udir = [np.abs(c) * inv for c in cols]
         if junction in (Junction.PRUSA, Junction.CURA):
             for j in range(4):  # PrusaSlicer and Cura: the acceleration becomes the axis limit
-                over = accel * udir[:, j] > b.max_accel_mm_s2[:, j]
-                accel = np.where(over, b.max_accel_mm_s2[:, j], accel)
+                lim = _column(b.max_accel_mm_s2, j)
+                over = accel * udir[j] > lim
+                if over.any():
+                    accel[over] = lim if np.ndim(lim) == 0 else lim[over]
         else:
-            lim = np.where(udir > 0, b.max_accel_mm_s2 / np.where(udir > 0, udir, 1.0), np.inf)
-            accel = np.minimum(accel, lim.min(axis=1))
+            for j in range(4):
+                np.fmin(accel, _column(b.max_accel_mm_s2, j) / udir[j], out=accel)
         accel = np.maximum(accel, 1e-3)
-        unit = d[:, :3] * np.where(lxyz > 0, 1.0 / np.where(lxyz > 0, lxyz, 1.0), 0.0)[:, None]
-
-        # previous-block arrays (shifted, with the carry in front)
-        def prev(x, c):
-            out = np.empty_like(x)
-            out[1:] = x[:-1]
-            out[0] = c
-            return out
-
-        p_feed = prev(feed, carry.feed)
-        p_cruise = prev(cruise, carry.cruise)
-        p_vaxis = prev(vaxis, carry.vaxis)
-        p_unit = prev(unit, carry.unit)
-        p_accel = prev(accel, carry.accel)
-        p_dist = prev(dist, carry.dist)
         has_prev = np.ones(n, bool)
         has_prev[0] = carry.present
-
-        jerk = b.jerk_mm_s
+        p_vaxis = [_shifted(vaxis[j], carry.vaxis[j]) for j in range(4)]
+        jerk = [_column(b.jerk_mm_s, j) for j in range(4)]
+        unit = None
         if junction in (Junction.PRUSA, Junction.MARLIN_JERK):
             safe = cruise.copy()
-            for j in range(4):
-                safe = np.where(av[:, j] > jerk[:, j], np.minimum(safe, jerk[:, j]), safe)
-            p_safe = prev(safe, carry.safe)
-            prev_larger = p_feed > cruise
-            ssf = np.where(prev_larger, cruise / np.where(p_feed > 0, p_feed, 1.0),
-                           p_feed / np.where(cruise > 0, cruise, 1.0))
-            vmax = np.where(prev_larger, cruise, p_feed)
+            for j in range(4):  # safe = min(safe, jerk_j) on the axes moving faster than their jerk
+                np.minimum(safe, np.maximum(jerk[j], (av[j] <= jerk[j]) * _BIG), out=safe)
+            p_feed = _shifted(feed, carry.feed)
+            p_safe = _shifted(safe, carry.safe)
+            # a faster previous block (p_feed > cruise): its exit speeds scale by cruise / p_feed and the
+            # junction starts from cruise; else from p_feed
+            vmax = np.minimum(p_feed, cruise)
+            scale = np.minimum(1.0, cruise / np.maximum(p_feed, 1e-300))
             v_factor = np.ones(n)
-            limited = np.zeros(n, bool)
             for j in range(4):
-                v_exit = p_vaxis[:, j] * np.where(prev_larger, ssf, 1.0)
-                v_entry = vaxis[:, j]
-                v_exit = np.where(limited, v_exit * v_factor, v_exit)
-                v_entry = np.where(limited, v_entry * v_factor, v_entry)
-                jv = _jerk_value(v_exit, v_entry)
-                over = jv > jerk[:, j]
-                v_factor = np.where(over, v_factor * jerk[:, j] / np.where(over, jv, 1.0), v_factor)
-                limited |= over
-            vmax = np.where(limited, vmax * v_factor, vmax)
+                v_exit = p_vaxis[j] * scale * v_factor
+                jv = _jerk_value(v_exit, vaxis[j] * v_factor)
+                np.multiply(v_factor, np.fmin(1.0, jerk[j] / jv), out=v_factor)
+            vmax = vmax * v_factor
             thr = vmax * 0.99
-            vmax = np.where((p_safe > thr) & (safe > thr), safe, vmax)
-            vmax = np.where(has_prev & (p_feed > 1e-4), vmax, safe)
+            vmax = _blend((p_safe > thr) & (safe > thr), safe, vmax)
+            first = ~(has_prev & (p_feed > 1e-4))
+            if first.any():
+                vmax[first] = safe[first]
             jmax2 = vmax * vmax
         elif junction is Junction.CURA:
-            half_xy = jerk[:, 0] / 2
-            vj = half_xy.copy()
-            vj = np.where(av[:, 2] > jerk[:, 2] / 2, np.minimum(vj, jerk[:, 2] / 2), vj)
-            vj = np.where(av[:, 3] > jerk[:, 3] / 2, np.minimum(vj, jerk[:, 3] / 2), vj)
-            safe = np.minimum(vj, cruise)
-            dxy = np.hypot(vaxis[:, 0] - p_vaxis[:, 0], vaxis[:, 1] - p_vaxis[:, 1])
-            fac = np.ones(n)
-            fac = np.where(dxy > jerk[:, 0], jerk[:, 0] / np.where(dxy > 0, dxy, 1.0), fac)
+            vj = np.full(n, 1.0) * (jerk[0] / 2)
             for j in (2, 3):
-                dz = np.abs(vaxis[:, j] - p_vaxis[:, j])
-                fac = np.where(dz > jerk[:, j], np.minimum(fac, jerk[:, j] / np.where(dz > 0, dz, 1.0)), fac)
+                np.minimum(vj, np.maximum(jerk[j] / 2, (av[j] <= jerk[j] / 2) * _BIG), out=vj)
+            safe = np.minimum(vj, cruise)
+            dxy = np.hypot(vaxis[0] - p_vaxis[0], vaxis[1] - p_vaxis[1])
+            fac = np.fmin(1.0, jerk[0] / dxy)
+            for j in (2, 3):
+                np.fmin(fac, jerk[j] / np.abs(vaxis[j] - p_vaxis[j]), out=fac)
+            p_cruise = _shifted(cruise, carry.cruise)
             vmax = np.minimum(p_cruise, cruise * fac)
-            vmax = np.where(has_prev & (p_cruise > 1e-4), vmax, safe)
+            first = ~(has_prev & (p_cruise > 1e-4))
+            if first.any():
+                vmax[first] = safe[first]
             jmax2 = vmax * vmax
         else:
-            cos_t = -np.einsum("ij,ij->i", unit, p_unit)
+            unit = [c * np.where(lxyz > 0, 1.0 / np.where(lxyz > 0, lxyz, 1.0), 0.0) for c in cols[:3]]
+            p_unit = [_shifted(unit[j], carry.unit[j]) for j in range(3)]
+            p_accel = _shifted(accel, carry.accel)
+            p_dist = _shifted(dist, carry.dist)
+            p_cruise = _shifted(cruise, carry.cruise)
+            cos_t = -(unit[0] * p_unit[0] + unit[1] * p_unit[1] + unit[2] * p_unit[2])
             cos_t = np.clip(cos_t, -1.0, 1.0)
             sin_d2 = np.sqrt(np.maximum(0.5 * (1.0 - cos_t), 0.0))
             if junction is Junction.KLIPPER:
@@ -194,12 +218,21 @@ def block_statics(b: Blocks, carry: _Carry, junction: Junction) -> dict[str, np.
                 v2 = accel * jd * r
             v2 = np.where(cos_t > 0.999999, 0.0, v2)
             v2 = np.minimum(v2, np.minimum(cruise, p_cruise) ** 2)
-            v2 = np.where(has_prev & (lxyz > 0) & (np.einsum("ij,ij->i", p_unit, p_unit) > 0), v2, 0.0)
+            p_len2 = p_unit[0] * p_unit[0] + p_unit[1] * p_unit[1] + p_unit[2] * p_unit[2]
+            v2 = np.where(has_prev & (lxyz > 0) & (p_len2 > 0), v2, 0.0)
             safe = np.zeros(n)
             jmax2 = v2
-        jmax2 = np.where(np.isfinite(jmax2), jmax2, 0.0)
-    return {"dist": dist, "cruise": cruise, "accel": accel, "safe": safe, "jmax2": jmax2,
-            "labels": b.labels, "feed": feed, "vaxis": vaxis, "unit": unit}
+        jmax2[~np.isfinite(jmax2)] = 0.0
+    if n:
+        carry.feed, carry.cruise, carry.safe = float(feed[-1]), float(cruise[-1]), float(safe[-1])
+        carry.accel, carry.dist, carry.present = float(accel[-1]), float(dist[-1]), True
+        carry.vaxis = np.array([v[-1] for v in vaxis])
+        if unit is None:
+            ln = float(lxyz[-1])
+            carry.unit = np.array([c[-1] / ln if ln > 0 else 0.0 for c in cols[:3]])
+        else:
+            carry.unit = np.array([u[-1] for u in unit])
+    return {"dist": dist, "cruise": cruise, "accel": accel, "safe": safe, "jmax2": jmax2, "labels": b.labels}
 
 
 def _passes(dist, accel, jmax2, first_cap2, last_exit2):
@@ -220,25 +253,31 @@ def trapezoid_time(dist, cruise, accel, v0, v1):
     """Time of blocks run as trapezoids (PrusaSlicer/Marlin ``calculate_trapezoid``).
 
     All arguments (n,) float; v0, v1 entry and exit speeds (mm/s). Returns (n,) seconds.
+    Accelerate from ``v0`` over ``acc_d``, cruise over ``cruise_d``, decelerate to ``v1``; a block too
+    short to reach ``cruise`` (``cruise_d < 0``) meets at the peak of a triangle, accelerating over
+    ``(2 a d - v0^2 + v1^2) / 4a``.
     """
     with np.errstate(all="ignore"):
         v0 = np.minimum(v0, cruise)
         v1 = np.minimum(v1, cruise)
-        acc_d = np.maximum(0.0, (cruise ** 2 - v0 ** 2) / (2 * accel))
-        dec_d = np.maximum(0.0, (cruise ** 2 - v1 ** 2) / (2 * accel))
+        v0s = v0 * v0
+        c2 = cruise * cruise
+        two_a = 2.0 * accel
+        acc_d = np.maximum(0.0, (c2 - v0s) / two_a)
+        dec_d = np.maximum(0.0, (c2 - v1 * v1) / two_a)
         cruise_d = dist - acc_d - dec_d
         short = cruise_d < 0
-        acc_s = np.clip((2 * accel * dist - v0 ** 2 + v1 ** 2) / (4 * accel), 0.0, dist)
-        acc_d = np.where(short, acc_s, acc_d)
-        cruise_d = np.where(short, 0.0, cruise_d)
-        vpeak = np.where(short, np.sqrt(np.maximum(v0 ** 2 + 2 * accel * acc_d, 0.0)), cruise)
+        if short.any():
+            acc_s = np.clip((two_a * dist - v0s + v1 * v1) / (2.0 * two_a), 0.0, dist)
+            acc_d = _blend(short, acc_s, acc_d)
+            cruise_d = np.maximum(cruise_d, 0.0)
+        v_acc = np.sqrt(np.maximum(v0s + two_a * acc_d, 0.0))  # the speed reached after accelerating
+        vpeak = _blend(short, v_acc, cruise) if short.any() else cruise
         dec_d = np.maximum(dist - acc_d - cruise_d, 0.0)
-        t_acc = (np.sqrt(np.maximum(v0 ** 2 + 2 * accel * acc_d, 0.0)) - v0) / accel
-        t_cru = np.where(vpeak > 0, cruise_d / np.where(vpeak > 0, vpeak, 1.0), 0.0)
-        v_end = np.sqrt(np.maximum(vpeak ** 2 - 2 * accel * dec_d, 0.0))
-        t_dec = (vpeak - v_end) / accel
-        t = t_acc + t_cru + t_dec
-    return np.where(np.isfinite(t), t, 0.0)
+        v_end = np.sqrt(np.maximum(vpeak * vpeak - two_a * dec_d, 0.0))
+        t = (v_acc - v0) / accel + cruise_d / vpeak + (vpeak - v_end) / accel
+    t[~np.isfinite(t)] = 0.0
+    return t
 
 
 class Planner:
@@ -260,10 +299,6 @@ class Planner:
     def add(self, blocks: Blocks):
         if blocks.n:
             st = block_statics(blocks, self._carry, self.junction)
-            c = self._carry
-            c.feed, c.cruise, c.safe = float(st["feed"][-1]), float(st["cruise"][-1]), float(st["safe"][-1])
-            c.accel, c.dist = float(st["accel"][-1]), float(st["dist"][-1])
-            c.vaxis, c.unit, c.present = st["vaxis"][-1].copy(), st["unit"][-1].copy(), True
             for k in _STATIC:
                 self._pending[k].append(st[k])
             self._npending += blocks.n
