@@ -189,3 +189,38 @@ def test_bad_input_is_refused(parts):
         decomposition_picture([PicturePart(np.zeros((3, 3)), np.array([[0, 1, 5]]), PALETTE[0], np.eye(4))])
     with pytest.raises(ValueError, match="up-vectors"):
         polygon_picture([], [(0, 1)])
+
+
+@pytest.mark.slow
+def test_decompose_titles_the_picture_with_the_summarys_saving(tmp_path, monkeypatch):
+    """decomposition.png is drawn after the cost-model ranking: its title quotes summary.json's
+    ``estimated_saving`` (issue 16: the old title quoted the eq. 5 deficit saving) and it shows the
+    exported part files."""
+    import json
+
+    from slicerplug.api import decompose_file
+    from slicerplug.decompose.pipeline import Params
+    from slicerplug.report import picture
+
+    seen = []
+    real = picture.decomposition_picture
+
+    def spy(parts, *, title="", **kw):
+        seen.append((title, len(parts)))
+        return real(parts, title=title, **kw)
+
+    monkeypatch.setattr(picture, "decomposition_picture", spy)
+    model = tmp_path / "mushroom.stl"
+    _mushroom().export(model)
+    params = Params(samples=1000, directions=16, max_parts=3, time_limit_s=1.0, planar_cuts=2)
+    doc = decompose_file(model, tmp_path / "out", params=params, connectors="none", rank="saving_per_part",
+                         strict_pyramidal=True)
+    on_disk = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert on_disk["estimated_saving"] == doc["estimated_saving"]
+    assert "deficit_saving" in on_disk  # ranked: estimated_saving is the cost model's
+    assert len(seen) == 1
+    title, n = seen[0]
+    assert f"estimated saving {on_disk['estimated_saving']:.1%}" in title
+    assert n == sum(1 for p in on_disk["parts"] if p.get("file"))
+    img = _rgb((tmp_path / "out" / "decomposition.png").read_bytes())
+    assert _mask(img, PALETTE[0]).sum() > 500
