@@ -53,14 +53,14 @@ def parts_from_print_frame(meshes: list, frames: list, *, colors: list | None = 
     """Parts as exported (print frame) -> :class:`PicturePart` in the input frame.
 
     meshes : [(vertices (v, 3), faces (f, 3)) or None] in each part's print frame (the part files;
-    None: a part without a file, skipped); frames : [(4, 4)] each part's ``to_print_frame``;
+    None or no faces: a part without a file, skipped); frames : [(4, 4)] each part's ``to_print_frame``;
     colors : one per part (default :data:`PALETTE` by the part's index, also past skipped parts).
     """
     if len(meshes) != len(frames):
         raise ValueError(f"{len(meshes)} meshes but {len(frames)} frames")
     out = []
     for i, (mesh, t) in enumerate(zip(meshes, frames)):
-        if mesh is None:
+        if mesh is None or len(mesh[1]) == 0:
             continue
         v, f = mesh
         t = np.asarray(t if t is not None else np.zeros(0), dtype=np.float64)
@@ -565,7 +565,7 @@ def part_thumbnail(vertices, faces, *, color: str = PALETTE[0], size_px: int = 1
 
 def polygon_picture(polygons: list, ups: list, *, title: str = "", size_px: int = 560) -> bytes:
     """PNG of a 2D decomposition: each part's polygon filled in its colour, its base (the chord
-    lowest along ``up``) as a thick line and its up-vector as an arrow from the base's middle.
+    lowest along ``up``) as a thick line and its up-vector as an arrow from the base.
 
     polygons : shapely (Multi)Polygons in the input frame; ups : (k, 2) unit up-vectors.
     """
@@ -601,7 +601,9 @@ def polygon_picture(polygons: list, ups: list, *, title: str = "", size_px: int 
             s = (pts - base[0]) @ t
             a, b = base[0] + t * s.min(), base[0] + t * s.max()
         ax.plot([a[0], b[0]], [a[1], b[1]], color="k", lw=3, solid_capstyle="butt")
-        mid = (a + b) / 2
+        if tuple(a) > tuple(b):  # the same chord gives the same (a, b) whichever way up points
+            a, b = b, a
+        mid = a + (b - a) * (0.4 + 0.2 * (i % 2))  # two parts on one chord: arrows side by side
         length = 0.18 * (h.max() - h.min())
         ax.annotate("", xy=mid + up * length, xytext=mid, arrowprops=dict(arrowstyle="->", lw=1.6, color="k"))
     if pts_all:
