@@ -27,7 +27,8 @@ from .arcs import expand_arcs
 from .config import EmbeddedInfo
 from .features import CUSTOM, FEATURES, N_BUCKETS, OTHER, TRAVEL, find_markers
 from .machine import Machine, initial_machine, prescan
-from .tally import Tally, cumsum_reset, ffill, line_ffill
+from .positions import ffill, rebuild_positions
+from .tally import Tally, line_ffill
 from .planner import Blocks, Junction, Planner
 from ..profiles.schema import PrinterProfile
 
@@ -206,112 +207,84 @@ class _Evaluator:
 
         def col(name):
             c = snaps[:, m[name]]
-            return c[0] if one else c[s]
+            return c[0] if one or (c == c[0]).all() else c[s]
 
         scale = col("scale")
-        unit = one and scale == 1.0
+        unit = np.ndim(scale) == 0 and scale == 1.0
         is92 = rcmd == G92
         is28 = rcmd == G28
         special = bool(is92.any() or is28.any())
         ismove = ~is92
-        nr = rows.size
-        newpos = np.zeros((nr, 4))
-        delta = np.zeros((nr, 4))
-        vals = {}
-        for k, letter in enumerate("XYZE"):
-            x = tok.values[_COL[letter], rows]
-            vals[letter] = x if unit else x * scale
+        vals = tok.values[:4][:, rows]  # X Y Z E words of the motion rows, (4, nr)
+        if not unit:
+            vals = vals * scale
         none_given = None
         if special:
-            none_given = np.isnan(vals["X"]) & np.isnan(vals["Y"]) & np.isnan(vals["Z"]) & np.isnan(vals["E"])
+            none_given = np.isnan(vals).all(axis=0)
             if "X" not in self.want:  # X/Y words were not parsed: look at the (rare) G92/G28 lines
                 for j in np.flatnonzero(none_given & (is92 | is28)):
                     code = tok.code(int(rows[j])).upper()
                     none_given[j] = b"X" not in code[3:] and b"Y" not in code[3:]
-        axes = range(4) if self.planner is not None else (2, 3)
-        rel_xyz, rel_e = col("rel_xyz") > 0, col("rel_e") > 0
-        for k in axes:
-            letter = "XYZE"[k]
-            val = vals[letter]
-            given = ~np.isnan(val)
-            rel = rel_e if letter == "E" else rel_xyz
-            start = self.pos[k]
-            if not special and np.ndim(rel) == 0:
-                if rel:
-                    p = start + np.cumsum(np.where(given, val, 0.0))
-                else:
-                    p = ffill(val, given, start)
-            else:
-                if letter == "E" or not special:
-                    home = False
-                else:
-                    home = is28 & (given | none_given)
-                    val = np.where(home, 0.0, val)
-                    given = given | home
-                reset = (given & ~rel) | home
-                if special:
-                    reset = reset | (is92 & (given | none_given))
-                rval = np.where(given, val, 0.0)
-                d = np.where(given & rel & ismove & ~is28, rval, 0.0)
-                p = cumsum_reset(d, rval, reset, start)
-            dd = np.empty_like(p)
-            dd[0] = p[0] - start
-            dd[1:] = p[1:] - p[:-1]
-            if special:
-                dd[is92] = 0.0
-            newpos[:, k] = p
-            delta[:, k] = dd
-            self.pos[k] = p[-1]
+        newpos, delta = rebuild_positions(vals, is92, is28, rel_xyz=col("rel_xyz") > 0, rel_e=col("rel_e") > 0,
+                                          start=self.pos, none_given=none_given,
+                                          axes=range(4) if self.planner is not None else (2, 3))
+        self.pos = newpos[:, -1].copy()
         # extrusion: net E beyond its running maximum
-        de = delta[:, 3]
-        net = self.net_e + np.cumsum(de)
-        runmax = np.maximum.accumulate(np.maximum(net, self.max_e))
-        prevmax = np.empty_like(runmax)
-        prevmax[0] = self.max_e
-        prevmax[1:] = runmax[:-1]
-        extr = np.maximum(net - prevmax, 0.0)
+        net = np.cumsum(delta[3])
+        net += self.net_e
+        runmax = np.maximum(net, self.max_e)
+        np.maximum.accumulate(runmax, out=runmax)
+        extr = np.empty_like(net)
+        extr[0] = net[0] - self.max_e
+        np.subtract(net[1:], runmax[:-1], out=extr[1:])
+        np.maximum(extr, 0.0, out=extr)
         self.net_e = float(net[-1])
         self.max_e = float(runmax[-1])
-        self.tally.add_extrusion(feat, layer, extr, newpos[:, 2])
+        self.tally.add_extrusion(feat, layer, extr, newpos[2])
         if self.planner is None:
             return
         # feedrate (mm/min, modal across G0/G1/G2/G3)
         f = tok.values[_COL["F"], rows]
         if not unit:
             f = f * scale
-        fgiven = ~np.isnan(f) & (f > 0) & ismove
+        fgiven = (f > 0) & ismove  # NaN compares False
         feed = ffill(f, fgiven, self.feed)
         self.feed = float(feed[-1])
-        moving = ismove & (np.abs(delta).max(axis=1) > 0)
+        dx, dy, dz, de = delta
+        xyz = (dx != 0) | (dy != 0) | (dz != 0)
+        moving = ismove & (xyz | (de != 0))
         idx = np.flatnonzero(moving)
         self.moves += idx.size
-        d = delta[idx]
+        d = delta[:, idx].T  # (m, 4) with contiguous columns
+        xyz = xyz[idx]
         rc = rcmd[idx]
         is_arc = (rc == G2) | (rc == G3)
         if is_arc.any():
             sc = np.broadcast_to(scale, rows.shape)[idx]
             ij = np.stack([tok.values[_COL["I"], rows[idx]], tok.values[_COL["J"], rows[idx]]], axis=1) * sc[:, None]
-            d, src = expand_arcs(d, newpos[idx, :2] - d[:, :2], ij, tok.values[_COL["R"], rows[idx]] * sc,
-                                 rc == G2, is_arc)
+            start_xy = np.stack([newpos[0, idx], newpos[1, idx]], axis=1) - d[:, :2]
+            d, src = expand_arcs(d, start_xy, ij, tok.values[_COL["R"], rows[idx]] * sc, rc == G2, is_arc)
             idx = idx[src]
+            xyz = xyz[src]
 
         def mcol(name, width=1):
             c = snaps[:, m[name]: m[name] + width]
-            if one:
-                return np.broadcast_to(c[0], (idx.size, width)) if width > 1 else c[0, 0]
+            if one or (c == c[0]).all():
+                return np.broadcast_to(c[0], (idx.size, width)) if width > 1 else float(c[0, 0])
             c = c[s[idx]]
             return c if width > 1 else c[:, 0]
 
-        xyz = np.abs(d[:, :3]).max(axis=1) > 0
-        de = d[:, 3]
-        travel = xyz & ~(de > 0)
-        eonly = ~xyz
+        # kind of move: 0 print (or a move without extrusion along z), 1 travel, 2 E only
+        travel = xyz & ~(d[:, 3] > 0)
+        kind = travel.view(np.int8) + 2 * (~xyz).view(np.int8)
         fmm = feed[idx] * (mcol("speed_factor") / 60.0)
-        fmm = np.maximum(fmm, np.where(travel, mcol("min_travel_feed"), mcol("min_feed")))
-        accel = np.where(travel, mcol("travel_accel"), np.where(eonly, mcol("retract_accel"), mcol("accel")))
-        accel = np.broadcast_to(accel, idx.shape)
+        min_feed, min_travel = mcol("min_feed"), mcol("min_travel_feed")
+        if np.any(min_feed) or np.any(min_travel):
+            fmm = np.maximum(fmm, _pick(kind, (min_feed, min_travel, min_feed)))
+        accel = _pick(kind, (mcol("accel"), mcol("travel_accel"), mcol("retract_accel")))
         fi = feat[idx]
-        tfeat = np.where((extr[idx] > 0) | (fi == CUSTOM), fi, TRAVEL)
+        keep = (extr[idx] > 0) | (fi == CUSTOM)  # a move that does not extrude is travel
+        tfeat = fi * keep + TRAVEL * ~keep
         labels = np.stack([tfeat, layer[idx]], axis=1)
         corner = np.broadcast_to(mcol("corner"), idx.shape)
         blocks = Blocks(delta_mm=d, feed_mm_s=fmm, accel_mm_s2=accel, max_feed_mm_s=mcol("max_feed_x", 4),
@@ -337,6 +310,13 @@ class _Evaluator:
     def finish(self) -> None:
         if self.planner is not None:
             self.tally.add_time(*self.planner.finish())
+
+
+def _pick(kind: np.ndarray, options) -> np.ndarray:
+    """``options[kind[i]]`` for each row: scalars by a table lookup, arrays by ``np.choose``."""
+    if all(np.ndim(o) == 0 for o in options):
+        return np.asarray(options, np.float64)[kind]
+    return np.choose(kind, [np.broadcast_to(o, kind.shape) for o in options])
 
 
 def _take(b: Blocks, sl) -> Blocks:
