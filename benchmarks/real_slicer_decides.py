@@ -478,6 +478,39 @@ def table(results: list[dict]) -> list[str]:
     return lines
 
 
+def misses(results: list[dict]) -> list[str]:
+    """One line per missed target: what the winning baseline did, what ours returned."""
+    out = []
+    for r in results:
+        if not r.get("needs_support"):
+            continue
+        j, o = judge(r), r.get("ours") or {}
+        if "error" in o or not o.get("complete"):
+            out.append(f"- {r['item']}: ours did not finish ({(o.get('error') or 'verify incomplete')[:120]})")
+            continue
+        why = []
+        if j["t1"] is False:
+            why.append(f"below the best single cut ({_pct(j['ours'])} < {_pct(j['single'])})")
+        if j["t2"] is False:
+            bits = [f"saving {_pct(j['ours'])} < 90 %" if j["ours"] < 0.9 else "",
+                    f"{o['printed']} parts > 6" if o["printed"] > 6 else "",
+                    f"{o['seconds']:.0f} s > 30 s" if o["seconds"] > 30 else ""]
+            why.append("hard item: " + ", ".join(b for b in bits if b))
+        if not why:
+            continue
+        s1, s2 = r["single"].get("best"), (r.get("pair") or {}).get("best")
+        base = []
+        if s1:
+            base.append(f"one cut {s1['cut']} {_pct(j['single'])}")
+        if s2:
+            base.append(f"two cuts {s2['cuts']} (ups {'/'.join(s2['ups'])}) {_pct(j['pair'])}")
+        alts = ", ".join(f"{a['part_count']} {a['source']} {_pct(a['estimated_saving'])}" for a in o.get("alternatives", [])[:4])
+        out.append(f"- {r['item']}: {'; '.join(why)}. Baselines: {'; '.join(base)}. Ours: {o['part_count']} parts "
+                   f"({o['source']}, estimated {_pct(o['estimated_saving'])}, measured {_pct(j['ours'])}); "
+                   f"alternatives: {alts or 'none'}")
+    return out
+
+
 def side_table(results: list[dict]) -> list[str]:
     lines = ["| item | needs support | triangles | extent mm | cuts sliced | pairs sliced / proxied | ours: entry, "
              "alternatives (parts source est.) | slicer runs (cached) | item s |", "|---|---|---|---|---|---|---|---|---|"]
@@ -576,6 +609,8 @@ def main(argv=None) -> int:
     print("\n".join(table(results)))
     print()
     print("\n".join(side_table(results)))
+    print("\nMisses:\n")
+    print("\n".join(misses(results)) or "- none")
     commits = sorted({r.get("commit", "?") for r in results})
     times = sorted(r["finished"] for r in results if r.get("finished"))
     print(f"\ncommits: {', '.join(commits)}; items finished {times[0] if times else '-'} .. {times[-1] if times else '-'}")
