@@ -8,10 +8,11 @@ HTML report's pictures and thumbnails.
 - :func:`part_thumbnail` (3D): one part in its print frame on its bed square.
 - :func:`polygon_picture` (2D): coloured part polygons, each base as a thick line with the up-vector.
 
-Drawing: orthographic projection, back faces culled (closed meshes), Lambert shading with the light
-fixed to the camera (no face the viewer sees is black), painter's algorithm (far faces first) into
+Drawing: orthographic projection, back faces culled (closed meshes), Lambert shading from a key
+light above the viewer's left and a fill light from the front right (tops brightest, the two sides
+apart, no face the viewer sees below 48 % of its colour), painter's algorithm (far faces first) into
 one matplotlib ``PolyCollection`` per panel on a plain Agg canvas (no pyplot, no global state).
-Meshes above ``max_faces`` are decimated by vertex clustering (closed stays closed, no holes).
+Meshes above ``max_faces`` are decimated by vertex clustering that keeps the two sides of thin walls.
 """
 from __future__ import annotations
 
@@ -139,7 +140,7 @@ def voxel_surface(occ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def shade(normals: np.ndarray, color_rgb: np.ndarray, *, light: np.ndarray | None = None,
           fill: np.ndarray | None = None) -> np.ndarray:
-    """Lambert shading with a key light and a weaker fill light, never darker than half the colour.
+    """Lambert shading with a key light and a weaker fill light, never below 48 % of the colour.
 
     normals : (f, 3) unit; color_rgb : (3,) or (f, 3) in 0..1; light, fill : (3,) directions
     towards the lights (default: key from above on the left, fill from the front right) -> (f, 4) RGBA.
