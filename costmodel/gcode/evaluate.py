@@ -220,7 +220,9 @@ class _Evaluator:
             vals = vals * scale
         none_given = None
         if special:
-            none_given = np.isnan(vals).all(axis=0)
+            resets = np.flatnonzero(is92 | is28)
+            none_given = np.zeros(rows.size, bool)
+            none_given[resets] = np.isnan(vals[:, resets]).all(axis=0)
             if "X" not in self.want:  # X/Y words were not parsed: look at the (rare) G92/G28 lines
                 for j in np.flatnonzero(none_given & (is92 | is28)):
                     code = tok.code(int(rows[j])).upper()

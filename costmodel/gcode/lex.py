@@ -306,9 +306,14 @@ def _tokenize_spaced(buf, a, nl, starts, ends, code_ends, fnb, want):
     has_code = fnb < code_ends
     iscmd = ((up0 == 71) | (up0 == 77) | (up0 == 84)) & has_code & ((_CLASS[a[fnb + 1]] & _C_NUMSTART) != 0)
     cl = np.flatnonzero(iscmd)
-    cv, cend = _number_ends(a, fnb[cl] + 1)
-    if not _WORD_END[a[cend]].all() or (cend < 0).any():
-        return None
+    first = fnb[cl] + 1
+    cv = a[first].astype(np.float64) - 48.0  # most commands have one digit: G0 G1 T0
+    longer = ~_WORD_END[a[first + 1]]
+    if longer.any():
+        more = np.flatnonzero(longer)
+        cv[more], cend = _number_ends(a, first[more])
+        if (cend < 0).any() or not _WORD_END[a[cend]].all():
+            return None
     okc = (cv >= 0) & (cv < 65536)
     cmd = np.full(n, -1, np.int32)
     cl, cv = cl[okc], cv[okc]
@@ -329,9 +334,13 @@ def _tokenize_spaced(buf, a, nl, starts, ends, code_ends, fnb, want):
     v, vend = _number_ends(a, L + 1)
     if (vend < 0).any() or not _WORD_END[a[vend]].all():
         return None
-    col = _letter_table(want)[a[L]]
-    sel = col >= 0
-    values[col[sel], lid[sel]] = v[sel]
+    flat = _letter_table(want)[a[L]].astype(np.int64)
+    if (flat < 0).any():
+        sel = flat >= 0
+        flat, lid, v = flat[sel], lid[sel], v[sel]
+    flat *= n
+    flat += lid
+    values.ravel()[flat] = v
     return Tokens(buf=buf, cmd=cmd, values=values, starts=starts, ends=ends, code_ends=code_ends)
 
 

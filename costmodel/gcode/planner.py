@@ -133,17 +133,17 @@ def block_statics(b: Blocks, carry: _Carry, junction: Junction) -> dict[str, np.
         inv[~(dist > 0)] = 0.0
         feed = np.maximum(b.feed_mm_s, 1e-3)
         fi = feed * inv
-        vaxis = [fi * c for c in cols]
-        av = [np.abs(v) for v in vaxis]
+        ad = [np.abs(c) for c in cols]
         factor = np.ones(n)
         for j in range(4):  # no axis above its feedrate limit (an idle axis, 0/0, is ignored by fmin)
-            np.fmin(factor, _column(b.max_feed_mm_s, j) / av[j], out=factor)
+            np.fmin(factor, _column(b.max_feed_mm_s, j) / (ad[j] * fi), out=factor)
         factor[~(factor > 0) | ~np.isfinite(factor)] = 1.0
         cruise = feed * factor
-        vaxis = [v * factor for v in vaxis]
-        av = [v * factor for v in av]
+        g = fi * factor  # axis speed per mm of axis displacement
+        vaxis = [c * g for c in cols]
+        av = [a * g for a in ad]
         accel = np.maximum(b.accel_mm_s2, 1e-3)
-        udir = [np.abs(c) * inv for c in cols]
+        udir = [a * inv for a in ad]
         if junction in (Junction.PRUSA, Junction.CURA):
             for j in range(4):  # PrusaSlicer and Cura: the acceleration becomes the axis limit
                 lim = _column(b.max_accel_mm_s2, j)
@@ -155,7 +155,7 @@ def block_statics(b: Blocks, carry: _Carry, junction: Junction) -> dict[str, np.
                 np.fmin(accel, _column(b.max_accel_mm_s2, j) / udir[j], out=accel)
         accel = np.maximum(accel, 1e-3)
         has_prev = np.ones(n, bool)
-        has_prev[0] = carry.present
+        has_prev[0] = carry.present  # (the first block of a file has no junction)
         p_vaxis = [_shifted(vaxis[j], carry.vaxis[j]) for j in range(4)]
         jerk = [_column(b.jerk_mm_s, j) for j in range(4)]
         unit = None
@@ -177,7 +177,8 @@ def block_statics(b: Blocks, carry: _Carry, junction: Junction) -> dict[str, np.
             vmax = vmax * v_factor
             thr = vmax * 0.99
             vmax = _blend((p_safe > thr) & (safe > thr), safe, vmax)
-            first = ~(has_prev & (p_feed > 1e-4))
+            first = ~(p_feed > 1e-4)
+            first[0] |= not carry.present
             if first.any():
                 vmax[first] = safe[first]
             jmax2 = vmax * vmax
@@ -192,7 +193,8 @@ def block_statics(b: Blocks, carry: _Carry, junction: Junction) -> dict[str, np.
                 np.fmin(fac, jerk[j] / np.abs(vaxis[j] - p_vaxis[j]), out=fac)
             p_cruise = _shifted(cruise, carry.cruise)
             vmax = np.minimum(p_cruise, cruise * fac)
-            first = ~(has_prev & (p_cruise > 1e-4))
+            first = ~(p_cruise > 1e-4)
+            first[0] |= not carry.present
             if first.any():
                 vmax[first] = safe[first]
             jmax2 = vmax * vmax
@@ -266,13 +268,13 @@ def trapezoid_time(dist, cruise, accel, v0, v1):
         acc_d = np.maximum(0.0, (c2 - v0s) / two_a)
         dec_d = np.maximum(0.0, (c2 - v1 * v1) / two_a)
         cruise_d = dist - acc_d - dec_d
-        short = cruise_d < 0
-        if short.any():
-            acc_s = np.clip((two_a * dist - v0s + v1 * v1) / (2.0 * two_a), 0.0, dist)
-            acc_d = _blend(short, acc_s, acc_d)
-            cruise_d = np.maximum(cruise_d, 0.0)
+        if (cruise_d < 0).any():
+            # the triangle's acceleration distance is below acc_d exactly when the block is short
+            acc_s = np.minimum(np.maximum((two_a * dist - v0s + v1 * v1) / (2.0 * two_a), 0.0), dist)
+            np.minimum(acc_d, acc_s, out=acc_d)
+            np.maximum(cruise_d, 0.0, out=cruise_d)
         v_acc = np.sqrt(np.maximum(v0s + two_a * acc_d, 0.0))  # the speed reached after accelerating
-        vpeak = _blend(short, v_acc, cruise) if short.any() else cruise
+        vpeak = np.minimum(v_acc, cruise)  # cruise, or the peak of a short block's triangle
         dec_d = np.maximum(dist - acc_d - cruise_d, 0.0)
         v_end = np.sqrt(np.maximum(vpeak * vpeak - two_a * dec_d, 0.0))
         t = (v_acc - v0) / accel + cruise_d / vpeak + (vpeak - v_end) / accel

@@ -1,6 +1,5 @@
 """Accumulators of the G-code evaluator (filament and time per feature bucket and per layer) and
-the array helpers that rebuild modal values from sparse words: running sums with resets, forward
-fills by row and by marker line."""
+the forward fill of marker values (feature type) by line."""
 from __future__ import annotations
 
 import numpy as np
@@ -35,23 +34,29 @@ class Tally:
             self.layer_z = z
 
     def add_extrusion(self, feat, layer, extr, z) -> None:
+        """Add filament ``extr`` (n,) mm of rows with feature ids ``feat`` and layer indices ``layer``
+        (n,) int, non-decreasing) at heights ``z`` (n,) mm."""
         nf = N_BUCKETS
         self.fil += np.bincount(feat, weights=extr, minlength=nf)[:nf]
         if layer.size:
-            self._grow(int(layer.max()) + 1)
-            m = self.layer_fil.size
-            extr = np.where(feat == CUSTOM, 0.0, extr)  # like the totals, layers leave purges out
-            self.layer_fil += np.bincount(layer, weights=extr, minlength=m)[:m]
+            lo, hi = int(layer[0]), int(layer[-1]) + 1
+            self._grow(hi)
+            rel = layer - lo
+            extr = extr * (feat != CUSTOM)  # like the totals, layers leave purges out
+            self.layer_fil[lo:hi] += np.bincount(rel, weights=extr, minlength=hi - lo)
             sup = (feat == SUPPORT_IDS[0]) | (feat == SUPPORT_IDS[1])
-            self.layer_sup += np.bincount(layer, weights=np.where(sup, extr, 0.0), minlength=m)[:m]
-            ex = extr > 0
-            if ex.any():
-                lz, zz = layer[ex], z[ex]
-                first = np.unique(lz, return_index=True)
-                sel = np.isnan(self.layer_z[first[0]])
-                self.layer_z[first[0][sel]] = zz[first[1][sel]]
+            if sup.any():
+                self.layer_sup[lo:hi] += np.bincount(rel, weights=extr * sup, minlength=hi - lo)
+            ex = np.flatnonzero(extr > 0)
+            if ex.size:  # the height of each layer's first extrusion
+                lz = layer[ex]
+                first = np.flatnonzero(np.concatenate(([True], lz[1:] != lz[:-1])))
+                lf = lz[first]
+                sel = np.isnan(self.layer_z[lf])
+                self.layer_z[lf[sel]] = z[ex[first[sel]]]
 
     def add_time(self, t, labels) -> None:
+        """Add block times ``t`` (n,) s with ``labels`` (n, 2) int: feature id, layer index."""
         if t.size == 0:
             return
         if not self.count_custom_time:
@@ -62,33 +67,10 @@ class Tally:
                 return
         nf = N_BUCKETS
         self.time += np.bincount(labels[:, 0], weights=t, minlength=nf)[:nf]
-        self._grow(int(labels[:, 1].max()) + 1)
-        m = self.layer_time.size
-        self.layer_time += np.bincount(labels[:, 1], weights=t, minlength=m)[:m]
-
-
-def cumsum_reset(delta, reset_val, is_reset, start):
-    """Positions after each row: a running sum of ``delta`` restarting at ``reset_val`` where
-    ``is_reset``. All (n,) float; ``start`` is the position before the first row."""
-    c = np.cumsum(delta)
-    off = np.where(is_reset, reset_val - c, np.nan)
-    # forward fill the offset (start offset before any reset)
-    idx = np.where(is_reset, np.arange(c.size), 0)
-    np.maximum.accumulate(idx, out=idx)
-    anyr = np.maximum.accumulate(is_reset)
-    offs = np.where(anyr, off[idx], start)
-    return c + offs
-
-
-def ffill(values, mask, start):
-    """Forward fill ``values`` where ``mask`` (others take the last masked value, or ``start``)."""
-    n = values.shape[0]
-    if n == 0:
-        return values
-    idx = np.where(mask, np.arange(n), -1)
-    np.maximum.accumulate(idx, out=idx)
-    out = values[np.maximum(idx, 0)]
-    return np.where(idx >= 0, out, start)
+        lay = labels[:, 1]
+        lo, hi = int(lay.min()), int(lay.max()) + 1
+        self._grow(hi)
+        self.layer_time[lo:hi] += np.bincount(lay - lo, weights=t, minlength=hi - lo)
 
 
 def line_ffill(n_lines: int, marker_lines: np.ndarray, marker_vals: np.ndarray, start, rows: np.ndarray):
