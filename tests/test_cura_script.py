@@ -40,7 +40,7 @@ from costmodel.gcode import evaluate_gcode
 from costmodel.profiles import load_profile
 from slicerplug.commands import install_cura_script as inst
 from slicerplug.integrations import CURA_SCRIPT
-from slicerplug.slicers import cura_resource_dirs
+from slicerplug.verify.slicers import cura_resource_dirs
 
 SYSTEM_PYTHON = "/usr/bin/python3"  # the interpreter Debian's cura and python3-uranium are built for
 INSTALLED_DEFINITIONS = Path("/usr/share/cura/resources/definitions")

@@ -198,7 +198,7 @@ def test_decompose_titles_the_picture_with_the_summarys_saving(tmp_path, monkeyp
     exported part files."""
     import json
 
-    from slicerplug.api import decompose_file
+    from slicerplug.app import Options, decompose_model
     from slicerplug.decompose.pipeline import Params
     from slicerplug.report import picture
 
@@ -213,8 +213,8 @@ def test_decompose_titles_the_picture_with_the_summarys_saving(tmp_path, monkeyp
     model = tmp_path / "mushroom.stl"
     _mushroom().export(model)
     params = Params(samples=1000, directions=16, max_parts=3, time_limit_s=1.0, planar_cuts=2)
-    doc = decompose_file(model, tmp_path / "out", params=params, connectors="none", rank="saving_per_part",
-                         strict_pyramidal=True)
+    doc = decompose_model(model, tmp_path / "out", Options(params=params, connectors="none", rank="saving_per_part",
+                                                           strict_pyramidal=True))
     on_disk = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert on_disk["estimated_saving"] == doc["estimated_saving"]
     assert "deficit_saving" in on_disk  # ranked: estimated_saving is the cost model's
