@@ -30,7 +30,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-CURA_DEFS = ROOT / ".cache/cura/usr/share/cura/resources/definitions/fdmprinter.def.json"
+from slicerplug.verify.slicers import cura_resource_dirs  # noqa: E402
+
+_CURA_DIRS = cura_resource_dirs()  # Debian's cura package: /usr/share/cura/resources
+CURA_DEFS = Path(_CURA_DIRS[0]) / "fdmprinter.def.json" if _CURA_DIRS else Path("fdmprinter.def.json")
 
 
 # ------------------------------------------------------------------------------------------ models
