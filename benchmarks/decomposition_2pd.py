@@ -39,7 +39,7 @@ def check_2d(poly, decomp, sol):
 
 
 def check_3d(mesh, decomp, out, rank=None):
-    doc = write_result(decomp, out, params=Params(), export=True, connectors="none", picture=False, rank=rank)
+    doc = write_result(decomp, out, params=Params(), export=True, connectors="none", picture=False, rank=rank).to_summary()
     pyms, vols = [], []
     for p in doc["parts"]:
         if not p.get("file"):  # the exporter found no volume for this part

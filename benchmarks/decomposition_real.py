@@ -32,9 +32,9 @@ def _one(path: str, pictures: str | None, q):
             import tempfile
 
             with tempfile.TemporaryDirectory() as tmp:
-                doc = decompose_model(path, tmp, Options(params=Params(), export=False, picture=False))
+                doc = decompose_model(path, tmp, Options(params=Params(), export=False, picture=False)).to_summary()
         else:
-            doc = decompose_model(path, out, Options(params=Params(), export=False, picture=True))
+            doc = decompose_model(path, out, Options(params=Params(), export=False, picture=True)).to_summary()
         secs = time.perf_counter() - t
         c = doc["counts"]
         q.put(dict(ok=True, cells=c["cells"], blocks=c["blocks"], cands=c["candidates"], parts=doc["part_count"],

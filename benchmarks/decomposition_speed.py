@@ -25,7 +25,7 @@ t0 = time.perf_counter()
 from slicerplug.app import Options, decompose_model
 from slicerplug.decompose.pipeline import Params
 t1 = time.perf_counter()
-doc = decompose_model(sys.argv[1], sys.argv[2], Options(params=Params(), export=sys.argv[3] == "1", picture=False))
+doc = decompose_model(sys.argv[1], sys.argv[2], Options(params=Params(), export=sys.argv[3] == "1", picture=False)).to_summary()
 t2 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "run_s": t2 - t1, "stages": doc["timing_s"], "parts": doc["part_count"],
                   "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))

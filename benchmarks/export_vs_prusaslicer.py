@@ -196,7 +196,7 @@ def ours(ctx: Ctx, model: Path, out: Path) -> dict:
     from slicerplug.verify.compare import verify_summary
 
     t0 = time.perf_counter()
-    doc = decompose_model(model, out, Options(profile=ctx.profile, rank="saving_per_part", picture=False))
+    doc = decompose_model(model, out, Options(profile=ctx.profile, rank="saving_per_part", picture=False)).to_summary()
     t1 = time.perf_counter()
     v = verify_summary(out / "summary.json", slicer="prusaslicer", profile=ctx.profile, jobs=ctx.jobs,
                        timeout_s=ctx.timeout_s)

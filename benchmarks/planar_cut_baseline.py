@@ -83,7 +83,7 @@ def main() -> None:
             src = Path(tmp) / "model.stl"
             mesh.export(src)
             doc = decompose_model(src, Path(tmp) / "out", Options(profile=profile, rank="saving_per_part",
-                                                                 picture=False, connectors="none"))
+                                                                 picture=False, connectors="none")).to_summary()
         ours = doc.get("cost", {}).get("totals", {}).get("support_volume_mm3")
 
         def sav(x):

@@ -34,7 +34,7 @@ def run(src: Path, out: Path, mode: str, profile) -> dict:
     params, strict = MODES[mode]
     t = time.perf_counter()
     doc = decompose_model(src, out, Options(params=params, rank="saving_per_part", picture=False, connectors="none",
-                                           profile=profile, strict_pyramidal=strict))
+                                           profile=profile, strict_pyramidal=strict)).to_summary()
     alts = [doc] + doc["alternatives"]
     good = [a["part_count"] for a in alts if a.get("estimated_saving", 0) >= 0.9]
     return {"parts": doc["part_count"], "source": doc.get("source"), "saving": doc["estimated_saving"],

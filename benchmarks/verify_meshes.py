@@ -70,7 +70,7 @@ def one(mesh_path: str, work: str, *, size_mm: float, samples: int | None, sets:
     t0 = time.perf_counter()
     try:
         doc = decompose_model(model, out / "parts", Options(params=Params(samples=samples), profile=prof,
-                                                            picture=False, rank=rank))
+                                                            picture=False, rank=rank)).to_summary()
     except Exception as exc:  # noqa: BLE001 - a benchmark records every failure and goes on
         res["error"] = f"decomposition failed: {type(exc).__name__}: {str(exc)[:160]}"
         _save(cache, res)

@@ -21,6 +21,7 @@ from .decompose.pipeline import Decomposition, Method, Params, decompose
 from .fileio import atomic_dir
 from .input.shape import Shape, load_shape
 from .progress import Reporter, Silent
+from .result.model import Result
 from .result.ranking import RankBy
 
 DEFAULT_RANK = RankBy.FEWEST_PARTS
@@ -102,8 +103,9 @@ def options_from_args(args: argparse.Namespace, *, profile=None, **overrides) ->
 
 
 def decompose_model(source: str | Path | Shape, out_dir: str | Path, options: Options = Options(), *,
-                    progress: Reporter | None = None) -> dict:
-    """Decompose ``source`` (a path, or a loaded :class:`Shape`) into ``out_dir``; returns the summary document.
+                    progress: Reporter | None = None) -> Result:
+    """Decompose ``source`` (a path, or a loaded :class:`Shape`) into ``out_dir``; returns the :class:`Result`
+    (``Result.to_summary()`` is the summary.json written).
 
     3D meshes also get the slope-aware covers with the printable slope of ``options.profile`` unless
     ``strict_pyramidal`` or ``params.slope_deg`` is set.
@@ -134,9 +136,9 @@ def slope_params(params: Params, dimension: int, *, profile=None, strict_pyramid
 
 def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, export: bool = True,
                  connectors: str = "pins", profile=None, rank: str | None = None, picture: bool = True,
-                 progress: Reporter | None = None, t0: float | None = None) -> dict:
+                 progress: Reporter | None = None, t0: float | None = None) -> Result:
     """Rank ``decomp``'s alternatives (3D, cost model), export the best once, draw the picture, and write
-    summary.json + labels.npz into ``out_dir``; returns the summary document.
+    summary.json + labels.npz into ``out_dir``; returns the :class:`Result`.
 
     Steps: typed :class:`~slicerplug.result.model.Result` from the run -> (3D, ``rank``) ordered by the cost
     model in memory -> (3D, ``export``) the best's parts cut, placed and written -> picture -> the files.
@@ -171,9 +173,9 @@ def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, 
             result.picture = "decomposition.png"
         if t0 is not None:
             result.timing_s["end_to_end"] = round(time.perf_counter() - t0, 4)
-        doc = write_files(result, tmp)
+        write_files(result, tmp)
     progress.close()
-    return doc
+    return result
 
 
 def _export_best(result, mesh, folder: Path, *, connectors: str, profile, progress) -> None:

@@ -168,7 +168,7 @@ def _process_impl(path: Path, work: Path, options: Options, t0: float) -> dict:
 
     shape = load_shape(path)
     # the parts are costed below: always exported, whatever the options say
-    doc = decompose_model(shape, work, replace(options, export=True))
+    doc = decompose_model(shape, work, replace(options, export=True)).to_summary()
     row = {"dimension": shape.dimension, "part_count": doc["part_count"],
            "estimated_saving": doc.get("estimated_saving"), "deficit_saving": doc.get("deficit_saving")}
     if shape.dimension == 3:

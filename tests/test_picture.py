@@ -214,7 +214,7 @@ def test_decompose_titles_the_picture_with_the_summarys_saving(tmp_path, monkeyp
     _mushroom().export(model)
     params = Params(samples=1000, directions=16, max_parts=3, time_limit_s=1.0, planar_cuts=2)
     doc = decompose_model(model, tmp_path / "out", Options(params=params, connectors="none", rank="saving_per_part",
-                                                           strict_pyramidal=True))
+                                                           strict_pyramidal=True)).to_summary()
     on_disk = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert on_disk["estimated_saving"] == doc["estimated_saving"]
     assert "deficit_saving" in on_disk  # ranked: estimated_saving is the cost model's

@@ -222,7 +222,7 @@ def test_a_one_part_answer_is_written_in_the_whole_models_best_orientation(tmp_p
     src = tmp_path / "tee.stl"
     mesh.export(src)
     doc = decompose_model(src, tmp_path / "out", Options(params=Params(samples=3000, time_limit_s=5.0),
-                                                         rank="saving_per_part", picture=False, connectors="none"))
+                                                         rank="saving_per_part", picture=False, connectors="none")).to_summary()
     assert doc["part_count"] == 1  # an extruded T prints without support lying on its side
     # the export may snap the up-vector onto the exact normal of the face it rests on (within 10 deg)
     assert float(np.dot(doc["parts"][0]["up"], doc["ranking"]["whole"]["up"])) > np.cos(np.radians(1.0))

@@ -33,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
 
         profile = load_profile(args.profile, overrides=args.set)
     doc = decompose_model(args.input, args.out, options_from_args(args, profile=profile),
-                          progress=reporter(quiet=args.quiet))
+                          progress=reporter(quiet=args.quiet)).to_summary()
     if args.json:
         json.dump(doc, sys.stdout, indent=2)
         print()

@@ -210,9 +210,8 @@ def _predict_saving(model: Path, gcode: Path, final: Path, *, decompose: bool, r
     if decompose or report:
         where = output_dir(gcode, final, model, env=env)
         out_dir = where / f"{stem}.slicerplug-parts"
-        doc = decompose_model(model, out_dir, options)
-        saving.update(part_count=doc.get("part_count"), estimated_saving=doc.get("estimated_saving"),
-                      source=doc.get("source"))
+        best = decompose_model(model, out_dir, options).best
+        saving.update(part_count=best.part_count, estimated_saving=best.estimated_saving, source=best.source)
         if decompose:
             saving["parts_dir"] = str(out_dir)
         if report:
@@ -226,9 +225,8 @@ def _predict_saving(model: Path, gcode: Path, final: Path, *, decompose: bool, r
         import tempfile
 
         with tempfile.TemporaryDirectory(prefix="slicerplug-postprocess-") as tmp:
-            doc = decompose_model(model, Path(tmp) / "parts", options)
-        saving.update(part_count=doc.get("part_count"), estimated_saving=doc.get("estimated_saving"),
-                      source=doc.get("source"))
+            best = decompose_model(model, Path(tmp) / "parts", options).best
+        saving.update(part_count=best.part_count, estimated_saving=best.estimated_saving, source=best.source)
     return saving, notes
 
 
