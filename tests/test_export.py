@@ -1,4 +1,4 @@
-"""Part export: exact planar cuts, placement, pins, plate (issue 5), on generated labelled shapes."""
+"""Part export: exact planar cuts, placement, pins, plate (§4.5), on generated labelled shapes."""
 from __future__ import annotations
 
 import shutil

@@ -194,7 +194,7 @@ def test_bad_input_is_refused(parts):
 @pytest.mark.slow
 def test_decompose_titles_the_picture_with_the_summarys_saving(tmp_path, monkeypatch):
     """decomposition.png is drawn after the cost-model ranking: its title quotes summary.json's
-    ``estimated_saving`` (issue 16: the old title quoted the eq. 5 deficit saving) and it shows the
+    ``estimated_saving`` (an older title quoted the eq. 5 deficit saving) and it shows the
     exported part files."""
     import json
 

@@ -88,7 +88,7 @@ class PrinterProfile:
     bed_y_mm: float = 210.0
     max_height_mm: float = 210.0
     gcode_flavor: str = "marlin2"
-    # --- added by the cost model (issue 3): finer slicer settings, all with PrusaSlicer 2.5 meaning
+    # --- the cost model's finer slicer settings, all with PrusaSlicer 2.5 meaning
     first_layer_extrusion_width_mm: float = 0.42
     support_style: str = "grid"  # grid | snug (PrusaSlicer support_material_style)
     support_pattern: str = "rectilinear"  # rectilinear | rectilinear-grid | honeycomb
