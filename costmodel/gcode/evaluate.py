@@ -34,7 +34,7 @@ from ..profiles.schema import PrinterProfile
 
 _K = lex.command_key
 G0, G1, G2, G3, G4, G28, G92 = (_K("G", n) for n in (0, 1, 2, 3, 4, 28, 92))
-_MOTION = np.array([G0, G1, G2, G3, G28], np.int32)
+_MOTION = np.array(sorted([G0, G1, G2, G3, G28, G92]), np.int32)  # rows that move or set the position
 _COL = lex.PARAM_COLUMN
 
 
@@ -148,7 +148,7 @@ class _Evaluator:
         self.lines += n
         cmd = tok.cmd
         feat_lines, feat_ids, layer_lines = find_markers(buf, tok.starts, cura=self.cura)
-        ismotion = np.isin(cmd, _MOTION) | (cmd == G92)
+        ismotion = lex.command_in(cmd, _MOTION)
         rows = np.flatnonzero(ismotion)
         events = np.flatnonzero(~ismotion & (cmd != -1))
         # rare commands, in order: machine state snapshots and sync points

@@ -115,7 +115,12 @@ def find_markers(buf: bytes, line_starts: np.ndarray, *, cura: bool = False):
         length = np.maximum(stop - start, 0)
         keys = np.stack([u[start + 8 * j] & _BYTEMASKS[np.clip(length - 8 * j, 0, 8)] for j in range(3)]
                         + [length.astype(np.uint64)], axis=1)
-        uniq, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-        names = [feature_id(buf[int(start[f]):int(stop[f])].strip()) for f in first]
-        ids[sel] = np.asarray(names, np.int64)[inv.ravel()]
+        known: dict[tuple, int] = {}  # feature id by name key: only distinct names reach feature_id
+        out = np.empty(sel.size, np.int64)
+        for i, key in enumerate(map(tuple, keys.tolist())):
+            fid = known.get(key)
+            if fid is None:
+                fid = known[key] = feature_id(buf[int(start[i]):int(stop[i])].strip())
+            out[i] = fid
+        ids[sel] = out
     return line[fpos], ids, layer_lines

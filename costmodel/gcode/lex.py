@@ -84,6 +84,18 @@ def command_key(letter: str, number: int) -> int:
     return (ord(letter.upper()) << 16) | int(number)
 
 
+def command_in(cmd: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """``np.isin(cmd, keys)`` for command codes; ``keys`` (k,) int32 sorted. Returns (n,) bool.
+
+    A binary search (``np.isin`` sorts its arguments through ``np.unique``, which also imports
+    ``numpy.ma``: 20 ms of start-up for a command-line run)."""
+    if keys.size == 0:
+        return np.zeros(cmd.shape, bool)
+    i = np.searchsorted(keys, cmd)
+    np.minimum(i, keys.size - 1, out=i)
+    return keys[i] == cmd
+
+
 def command_name(key: int) -> str:
     if key < 0:
         return "?"
@@ -327,7 +339,7 @@ def _tokenize_spaced(buf, a, nl, starts, ends, code_ends, fnb, want):
     L, lid = L[ok], lid[ok]
     letter = (_CLASS[a[L]] & _C_LETTER) != 0
     junk = ~letter & ~_WORD_END[a[L]]  # "*71", "5Y2": a line the blank scan cannot read word by word
-    if junk.any() and not np.isin(cmd[lid[junk]], _TEXT_COMMANDS).all():
+    if junk.any() and not command_in(cmd[lid[junk]], _TEXT_COMMANDS).all():
         return None
     ok = letter & ((_CLASS[a[L + 1]] & _C_NUMSTART) != 0)
     L, lid = L[ok], lid[ok]

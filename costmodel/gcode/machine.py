@@ -85,7 +85,7 @@ class Machine:
         syncs: list[tuple[int, float]] = []
         cmds = tok.cmd[events]
         # fast path: drop commands that cannot change anything
-        keep = ~np.isin(cmds, _NOOP_UNTRACKED)
+        keep = ~lex.command_in(cmds, _NOOP_UNTRACKED)
         events, cmds = events[keep], cmds[keep]
         for i, c in zip(events.tolist(), cmds.tolist()):
             changed = self._event(tok, i, c, syncs, unknown)

@@ -10,7 +10,6 @@ for foreign formats: PrusaSlicer .ini and Cura JSON, read by :mod:`costmodel.pro
 from __future__ import annotations
 
 import sys
-import tomllib
 from pathlib import Path
 
 from costmodel.errors import ProfileError
@@ -53,6 +52,8 @@ def _parse_overrides(overrides) -> dict[str, str]:
 
 def load_toml(path: str | Path, *, _chain: tuple[str, ...] = ()) -> PrinterProfile:
     """Our TOML profile (strict: unknown keys and out-of-range values are errors naming the key)."""
+    import tomllib  # here: reading G-code never needs it (7 ms of a command's start-up)
+
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
