@@ -57,32 +57,38 @@ def rebuild_positions(values: np.ndarray, is92: np.ndarray, is28: np.ndarray, *,
     pos = np.zeros((4, n))
     delta = np.zeros((4, n))
     any92, any28 = bool(is92.any()), bool(is28.any())
+    r92 = np.flatnonzero(is92)
+    r28 = np.flatnonzero(is28)
     scalar_modes = np.ndim(rel_xyz) == 0 and np.ndim(rel_e) == 0
-    r92 = np.flatnonzero(is92) if any92 else None
     for k in axes:
         val = values[k]
         given = ~np.isnan(val)
         rel = rel_e if k == 3 else rel_xyz
         s0 = float(start[k])
-        if scalar_modes and not any28:
-            if not rel:  # absolute: the last value given; a bare G92 sets 0
-                if any92:
-                    bare = r92[none_given[r92]]
-                    if bare.size:
-                        val = val.copy()
+        if scalar_modes:
+            # rows that set this axis: G28 homes it to 0 (X Y Z only), G92 sets the value given (0 bare)
+            home = r28[given[r28] | none_given[r28]] if any28 and k < 3 else r28[:0]
+            set92 = r92[given[r92] | none_given[r92]] if any92 else r92
+            if not rel:  # absolute: the last value given
+                if home.size or any92:
+                    bare = set92[~given[set92]]
+                    if home.size or bare.size:
+                        val, given = val.copy(), given.copy()
+                        val[home] = 0.0
                         val[bare] = 0.0
-                        given = given.copy()
+                        given[home] = True
                         given[bare] = True
                 p = ffill(val, given, s0)
-            else:  # relative: a running sum that a G92 restarts
+            else:  # relative: a running sum that G92 and G28 restart
                 d = val.copy()
                 d[~given] = 0.0
-                rows = np.zeros(0, np.int64)
-                rvals = np.zeros(0)
-                if any92:
-                    d[r92] = 0.0
-                    rows = r92[given[r92] | none_given[r92]]
-                    rvals = np.where(given[rows], val[rows], 0.0)
+                d[r92] = 0.0
+                d[r28] = 0.0
+                rows = np.concatenate((home, set92))
+                rvals = np.concatenate((np.zeros(home.size), np.where(given[set92], val[set92], 0.0)))
+                if home.size and set92.size:
+                    order = np.argsort(rows, kind="stable")
+                    rows, rvals = rows[order], rvals[order]
                 p = _running_sum_with_resets(d, rows, rvals, s0)
         else:
             p = _general(val, given, rel, is92, is28, none_given, s0, e_axis=k == 3)
