@@ -272,11 +272,13 @@ def tokenize(buf: bytes, *, want: str = PARAMS) -> Tokens:
     return Tokens(buf=buf, cmd=cmd, values=values, starts=starts, ends=ends, code_ends=code_ends)
 
 
-def _number_ends(a: np.ndarray, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _number_ends(a: np.ndarray, pos: np.ndarray, *, first: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`parse_numbers` that also returns where each number stops (the byte after its last
-    digit, or after the sign / dot when there is no digit). Same arguments; returns
-    ``(values (k,) float64, ends (k,) int64)``."""
-    first = a[pos]
+    digit, or after the sign / dot when there is no digit). Same arguments (``first``: the bytes
+    ``a[pos]`` when the caller has them); returns ``(values (k,) float64, ends (k,) int64)``."""
+    if first is None:
+        first = a[pos]
     neg = first == 45
     pos = pos + (neg | (first == 43))
     u = _u64_view(a)
@@ -333,20 +335,23 @@ def _tokenize_spaced(buf, a, nl, starts, ends, code_ends, fnb, want):
     cmd[has_code & (cmd < 0)] = -2
     values = np.full((len(PARAMS), n), np.nan)
     body = a[:N]
-    L = np.flatnonzero(body == 32) + 1  # a word starts after a blank
+    L = np.flatnonzero(body == 32)
+    L += 1  # a word starts after a blank
     lid = np.searchsorted(nl, L)
-    ok = (L < code_ends[lid]) & (L != fnb[lid]) & (cmd[lid] >= 0)
-    L, lid = L[ok], lid[ok]
-    letter = (_CLASS[a[L]] & _C_LETTER) != 0
-    junk = ~letter & ~_WORD_END[a[L]]  # "*71", "5Y2": a line the blank scan cannot read word by word
+    lo = np.where(cmd >= 0, fnb, N)  # words follow the command, before any comment
+    inword = (L > lo[lid]) & (L < code_ends[lid])
+    head = a[L]
+    letter = (_CLASS[head] & _C_LETTER) != 0
+    junk = inword & ~letter & ~_WORD_END[head]  # "*71", "5Y2": a line the blank scan cannot read word by word
     if junk.any() and not command_in(cmd[lid[junk]], _TEXT_COMMANDS).all():
         return None
-    ok = letter & ((_CLASS[a[L + 1]] & _C_NUMSTART) != 0)
-    L, lid = L[ok], lid[ok]
-    v, vend = _number_ends(a, L + 1)
+    nxt = a[L + 1]
+    keep = np.flatnonzero(inword & letter & ((_CLASS[nxt] & _C_NUMSTART) != 0))
+    L, lid, head = L[keep], lid[keep], head[keep]
+    v, vend = _number_ends(a, L + 1, first=nxt[keep])
     if (vend < 0).any() or not _WORD_END[a[vend]].all():
         return None
-    flat = _letter_table(want)[a[L]].astype(np.int64)
+    flat = _letter_table(want)[head].astype(np.int64)
     if (flat < 0).any():
         sel = flat >= 0
         flat, lid, v = flat[sel], lid[sel], v[sel]
