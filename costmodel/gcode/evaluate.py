@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Iterable
 
@@ -24,7 +25,7 @@ import numpy as np
 from . import lex, reading
 from ..errors import GcodeError
 from .arcs import expand_arcs
-from .config import EmbeddedInfo
+from .config import TRAILER_BYTES, EmbeddedInfo
 from .features import CUSTOM, FEATURES, N_BUCKETS, OTHER, TRAVEL, find_markers
 from .machine import Machine, initial_machine, prescan
 from .positions import ffill, rebuild_positions
@@ -357,14 +358,24 @@ def _evaluate_impl(source, profile, *, planner, junction, chunk_bytes) -> GcodeC
     first = True
     saw_any = False
     status: dict = {}
+    tails: deque[bytes] = deque()  # the chunks after the first that reach into the file's last 256 KiB
+    tail_bytes = 0
     for buf, name in reading.iter_chunks(source, chunk_bytes=chunk_bytes, status=status):
-        info.scan(buf, first=first)
+        if first:
+            info.scan(buf, first=True)
+        else:
+            tails.append(buf)
+            tail_bytes += len(buf)
+            while tail_bytes - len(tails[0]) >= TRAILER_BYTES:
+                tail_bytes -= len(tails.popleft())
         if ev is None:
             info.finish()
             ev = _Evaluator(name, profile, info, planner=planner, junction=junction)
         first = False
         saw_any = True
         ev.chunk(buf)
+    for buf in tails:  # totals and configs at the end of the file (PrusaSlicer, Orca, Cura trailers)
+        info.scan(buf, first=False)
     if ev is None:
         info.finish()
         ev = _Evaluator(name, profile, info, planner=planner, junction=junction)
