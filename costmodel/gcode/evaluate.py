@@ -148,7 +148,7 @@ class _Evaluator:
         n = tok.n
         self.lines += n
         cmd = tok.cmd
-        feat_lines, feat_ids, layer_lines = find_markers(buf, tok.starts, cura=self.cura)
+        feat_lines, feat_ids, layer_lines = find_markers(buf, tok.starts, cura=self.cura, tokens=tok)
         ismotion = lex.command_in(cmd, _MOTION)
         rows = np.flatnonzero(ismotion)
         events = np.flatnonzero(~ismotion & (cmd != -1))

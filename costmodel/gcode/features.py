@@ -71,7 +71,7 @@ _EOL = np.zeros(256, bool)
 _EOL[[0, 9, 10, 13, 32]] = True
 
 
-def find_markers(buf: bytes, line_starts: np.ndarray, *, cura: bool = False):
+def find_markers(buf: bytes, line_starts: np.ndarray, *, cura: bool = False, tokens=None):
     """Markers of a chunk, found with numpy (8-byte word compares after every ``;``).
 
     ``cura``: the file is Cura's, whose end G-code follows its last ``;TIME_ELAPSED:`` (a
@@ -80,11 +80,17 @@ def find_markers(buf: bytes, line_starts: np.ndarray, *, cura: bool = False):
     Returns ``(feat_lines, feat_ids, layer_lines)``: line index and feature id of each feature
     marker and line index of each layer-change marker, (k,) arrays in file order. Feature names
     are keyed by their first 24 bytes and length, so only distinct names reach Python.
+    ``tokens``: the chunk's :class:`~costmodel.gcode.lex.Tokens`, whose padded bytes and ``;``
+    positions are then reused.
     """
     n = len(buf)
-    a = np.frombuffer(buf + b"\0" * 48, np.uint8)
+    if tokens is not None and tokens.padded is not None:
+        a, sc, sc_line = tokens.padded, tokens.semicolons, tokens.semicolon_lines
+    else:
+        a = np.frombuffer(buf + b"\0" * 48, np.uint8)
+        sc = np.flatnonzero(a[:n] == 59)
+        sc_line = None
     u = np.ndarray((a.size - 8,), dtype="<u8", buffer=a, offset=0, strides=(1,))
-    sc = np.flatnonzero(a[:n] == 59)
     empty = np.zeros(0, np.int64)
     if sc.size == 0:
         return empty, empty, empty
@@ -97,7 +103,7 @@ def find_markers(buf: bytes, line_starts: np.ndarray, *, cura: bool = False):
     is_cl = (w == _K_CHANGE_L) & ((u[p + 8] & _mask(4)) == _K_AYER) & _EOL[a[p + 12]]
     is_layer = (w & _mask(6)) == _K_LAYER
     is_te = w == _K_TIME_ELA
-    line = np.searchsorted(line_starts, sc, side="right") - 1
+    line = np.searchsorted(line_starts, sc, side="right") - 1 if sc_line is None else sc_line
     layer_lines = line[is_lc | is_cl | is_layer]
     named = is_type | is_feat
     fmask = named | (cura & (is_layer | is_te))

@@ -39,7 +39,7 @@ for _b in range(256):
         _CLASS[_b] |= _C_UNDER
 
 _FEW_MAX = len(PARAMS)  # the per-letter path is faster than classifying every byte, even for all words
-_PAD = 32  # bytes of padding after a chunk so fixed windows never run off the end
+_PAD = 48  # bytes of padding after a chunk so fixed windows never run off the end
 _CTZ16 = np.zeros(1 << 16, np.uint8)  # count of trailing one bits of a uint16, capped at 16
 for _n in range(16, 0, -1):
     _CTZ16[(1 << _n) - 1:: 1 << (_n + 1)] = _n
@@ -59,6 +59,8 @@ class Tokens:
         one row per word, so a word's column over many lines is contiguous.
     starts, ends : (n,) int64 — byte span of each line in ``buf`` (``ends`` excludes the newline).
     code_ends : (n,) int64 — where the code part of each line stops (first ``;`` or ``(``).
+    padded : (len(buf) + 48,) uint8 — the chunk's bytes and zero padding (shared with the marker scan).
+    semicolons, semicolon_lines : (k,) int64 — byte offset and line index of every ``;``.
     """
 
     buf: bytes
@@ -67,6 +69,9 @@ class Tokens:
     starts: np.ndarray
     ends: np.ndarray
     code_ends: np.ndarray
+    padded: np.ndarray | None = None
+    semicolons: np.ndarray | None = None
+    semicolon_lines: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -191,6 +196,14 @@ def tokenize(buf: bytes, *, want: str = PARAMS) -> Tokens:
 
     ``want``: the words of :data:`PARAMS` to parse (others stay NaN), e.g. ``"EZ"`` when only the
     extrusion is needed."""
+    tok, a, sc, lid = _tokenize(buf, want)
+    tok.padded = a
+    semi = a[sc] == 59
+    tok.semicolons, tok.semicolon_lines = sc[semi], lid[semi]
+    return tok
+
+
+def _tokenize(buf: bytes, want: str):
     a = np.frombuffer(buf + b"\0" * _PAD, np.uint8)
     body = a[: len(buf)]
     nl = np.flatnonzero(body == 10)
@@ -205,11 +218,11 @@ def tokenize(buf: bytes, *, want: str = PARAMS) -> Tokens:
     ends = ends - cr
     code_ends = ends.copy()
     sc = np.flatnonzero((body == 59) | (body == 40))
+    sc_lid = np.searchsorted(nl, sc)
     if sc.size:
-        lid = np.searchsorted(nl, sc)
         firsts = np.ones(sc.size, bool)
-        firsts[1:] = lid[1:] != lid[:-1]
-        lid = lid[firsts]
+        firsts[1:] = sc_lid[1:] != sc_lid[:-1]
+        lid = sc_lid[firsts]
         code_ends[lid] = np.minimum(code_ends[lid], sc[firsts])
     N = len(buf)
     fnb = starts.copy()
@@ -223,11 +236,11 @@ def tokenize(buf: bytes, *, want: str = PARAMS) -> Tokens:
     if n and b"\t" not in buf:
         tok = _tokenize_spaced(buf, a, nl, starts, ends, code_ends, fnb, want)
         if tok is not None:
-            return tok
+            return tok, a, sc, sc_lid
     if n and len(want) <= _FEW_MAX:
         tok = _tokenize_few(buf, a, nl, starts, ends, code_ends, fnb, want)
         if tok is not None:
-            return tok
+            return tok, a, sc, sc_lid
     # candidate words: a letter followed by a number character, not preceded by a letter or '_'
     cls = _CLASS[a]  # one table lookup classifies every byte
     L = np.flatnonzero(cls[:N] & (cls[1: N + 1] >> 1) & np.uint8(1))
@@ -269,7 +282,7 @@ def tokenize(buf: bytes, *, want: str = PARAMS) -> Tokens:
     notcmd[cpos] = False
     sel = np.flatnonzero((col >= 0) & notcmd)
     values[col[sel], lid[sel]] = parse_numbers(a, L[sel] + 1)
-    return Tokens(buf=buf, cmd=cmd, values=values, starts=starts, ends=ends, code_ends=code_ends)
+    return Tokens(buf=buf, cmd=cmd, values=values, starts=starts, ends=ends, code_ends=code_ends), a, sc, sc_lid
 
 
 def _number_ends(a: np.ndarray, pos: np.ndarray, *, first: np.ndarray | None = None
