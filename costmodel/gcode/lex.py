@@ -203,6 +203,16 @@ def tokenize(buf: bytes, *, want: str = PARAMS) -> Tokens:
     return tok
 
 
+def _line_index(pos: np.ndarray, nl: np.ndarray) -> np.ndarray:
+    """``np.searchsorted(nl, pos)`` for sorted ``pos`` (k,) all <= ``nl[-1]``: the line of each byte
+    offset, from the count of offsets on each line (a search per line, not per offset)."""
+    upto = np.searchsorted(pos, nl, side="right")  # offsets on lines 0..i
+    per_line = np.empty(nl.size, np.int64)
+    per_line[0] = upto[0]
+    np.subtract(upto[1:], upto[:-1], out=per_line[1:])
+    return np.repeat(np.arange(nl.size), per_line)
+
+
 def _tokenize(buf: bytes, want: str):
     a = np.frombuffer(buf + b"\0" * _PAD, np.uint8)
     body = a[: len(buf)]
@@ -218,7 +228,7 @@ def _tokenize(buf: bytes, want: str):
     ends = ends - cr
     code_ends = ends.copy()
     sc = np.flatnonzero((body == 59) | (body == 40))
-    sc_lid = np.searchsorted(nl, sc)
+    sc_lid = _line_index(sc, nl) if nl.size else np.zeros(0, np.int64)
     if sc.size:
         firsts = np.ones(sc.size, bool)
         firsts[1:] = sc_lid[1:] != sc_lid[:-1]
@@ -350,7 +360,7 @@ def _tokenize_spaced(buf, a, nl, starts, ends, code_ends, fnb, want):
     body = a[:N]
     L = np.flatnonzero(body == 32)
     L += 1  # a word starts after a blank
-    lid = np.searchsorted(nl, L)
+    lid = _line_index(L, nl)
     lo = np.where(cmd >= 0, fnb, N)  # words follow the command, before any comment
     inword = (L > lo[lid]) & (L < code_ends[lid])
     head = a[L]
