@@ -29,7 +29,7 @@ from .config import TRAILER_BYTES, EmbeddedInfo
 from .features import CUSTOM, FEATURES, N_BUCKETS, OTHER, TRAVEL, find_markers
 from .machine import Machine, initial_machine, prescan
 from .positions import ffill, rebuild_positions
-from .tally import Tally, line_ffill
+from .tally import Tally, line_ffill, markers_before
 from .planner import Blocks, Junction, Planner
 from ..profiles.schema import PrinterProfile
 
@@ -162,7 +162,8 @@ class _Evaluator:
         layer = self._layers(layer_lines, rows)
         if feat_lines.size:
             self.feature = int(feat_ids[-1])
-        s = np.searchsorted(snap_lines, rows, side="right") - 1  # snapshot index (0 = state at chunk start)
+        # snapshot index of each row (0 = the state at the chunk start)
+        s = markers_before(snap_lines[1:], rows) if snap_lines.size > 1 else np.zeros(rows.size, np.int64)
         self._moves(tok, rows, cmd[rows], snaps, s, feat, layer, syncs)
 
     def _layers(self, layer_lines, rows):
@@ -173,7 +174,7 @@ class _Evaluator:
             if rows.size:
                 self.layer_has_moves = True
             return np.full(rows.size, self.layer, np.int64)
-        k = np.searchsorted(layer_lines, rows, side="right")  # markers of this chunk before each row
+        k = markers_before(layer_lines, rows)  # markers of this chunk before each row
         counts = np.bincount(k, minlength=layer_lines.size + 1)
         moved = self.layer_has_moves or counts[0] > 0
         cur = self.layer
@@ -185,10 +186,12 @@ class _Evaluator:
             self.layer_markers += 1
             ids[j] = cur
             moved = moved or counts[j + 1] > 0
-        out = np.where(k > 0, ids[np.maximum(k - 1, 0)], self.layer)
+        lookup = np.empty(ids.size + 1, np.int64)
+        lookup[0] = self.layer
+        lookup[1:] = ids
         self.layer = cur
         self.layer_has_moves = moved
-        return out.astype(np.int64)
+        return lookup[k]
 
     def _advance_markers(self, feat_lines, feat_ids, layer_lines, rows):
         if feat_lines.size:

@@ -73,9 +73,22 @@ class Tally:
         self.layer_time[lo:hi] += np.bincount(lay - lo, weights=t, minlength=hi - lo)
 
 
+def markers_before(marker_lines: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``np.searchsorted(marker_lines, rows, side="right")`` for sorted ``rows`` (n,): how many
+    markers are at or before each row, by one search per marker (markers are few) and a repeat."""
+    if marker_lines.size == 0:
+        return np.zeros(rows.size, np.int64)
+    bounds = np.empty(marker_lines.size + 2, np.int64)
+    bounds[0], bounds[-1] = 0, rows.size
+    bounds[1:-1] = np.searchsorted(rows, marker_lines, side="left")  # first row at or after each marker
+    return np.repeat(np.arange(marker_lines.size + 1), np.diff(bounds))
+
+
 def line_ffill(n_lines: int, marker_lines: np.ndarray, marker_vals: np.ndarray, start, rows: np.ndarray):
-    """Value in force at each of ``rows`` (line indices) given markers at ``marker_lines``."""
+    """Value in force at each of ``rows`` (sorted line indices) given markers at ``marker_lines``."""
     if marker_lines.size == 0:
         return np.full(rows.size, start, dtype=np.asarray(marker_vals).dtype if marker_vals.size else None)
-    k = np.searchsorted(marker_lines, rows, side="right") - 1
-    return np.where(k >= 0, marker_vals[np.maximum(k, 0)], start)
+    vals = np.empty(marker_vals.size + 1, np.result_type(marker_vals, np.asarray(start)))
+    vals[0] = start
+    vals[1:] = marker_vals
+    return vals[markers_before(marker_lines, rows)]
