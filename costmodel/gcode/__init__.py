@@ -6,6 +6,7 @@
 - :mod:`.features` — feature-type and layer markers of the slicers, normalised.
 - :mod:`.machine` — machine state across the rare commands (modes, ``M20x`` limits, tool changes).
 - :mod:`.planner` — the trapezoid look-ahead planner (:class:`Planner`, :class:`Blocks`, :class:`Junction`).
+- :mod:`.positions` — logical positions from sparse words (forward fills, running sums, G92/G28 resets).
 - :mod:`.arcs` — G2/G3 as chords; :mod:`.tally` — the per-feature / per-layer accumulators.
 - :mod:`.reference` — a plain line loop that cross-checks the evaluator in tests and benchmarks.
 """
