@@ -421,13 +421,14 @@ def _ms(t) -> str:
 
 def judge(r: dict) -> dict:
     """Savings and targets of one item result."""
-    w = r["whole"]["best"]["support_volume_mm3"]
+    w, w_up = r["whole"]["best"]["support_volume_mm3"], r["whole"]["best"]["up"]
     o = r.get("ours") or {}
-    if o.get("complete") and (o.get("verify_whole") or {}).get("support_volume_mm3") is not None:
-        w = min(w, o["verify_whole"]["support_volume_mm3"])
+    vw = (o.get("verify_whole") or {}).get("support_volume_mm3") if o.get("complete") else None
+    if vw is not None and vw < w:  # the cost model's pick (sliced by verify) beat the 6 axes
+        w, w_up = vw, "cost model's up"
     s1 = (r.get("single") or {}).get("best")
     s2 = (r.get("pair") or {}).get("best")
-    out = {"whole": w, "single": _sav(s1 and s1["support_volume_mm3"], w), "pair": _sav(s2 and s2["support_volume_mm3"], w)}
+    out = {"whole": w, "whole_up": w_up, "single": _sav(s1 and s1["support_volume_mm3"], w), "pair": _sav(s2 and s2["support_volume_mm3"], w)}
     if "error" in o or not o.get("complete"):
         out.update(ours=None, t1=None, t2=None)
         return out
@@ -451,9 +452,11 @@ def table(results: list[dict]) -> list[str]:
             continue
         j = judge(r)
         wb = r["whole"]["best"]
+        if j["whole_up"] != wb["up"]:
+            wb = r["ours"]["verify_whole"]
         s1, s2 = (r.get("single") or {}).get("best"), (r.get("pair") or {}).get("best")
         o = r.get("ours") or {}
-        cells = [r["item"], f"{j['whole']:.0f} ({wb['up']})", f"{wb['mass_g']:.1f}", _ms(wb["time_s"])]
+        cells = [r["item"], f"{j['whole']:.0f} ({j['whole_up']})", f"{wb['mass_g']:.1f}", _ms(wb["time_s"])]
         cells += [s1["cut"], f"{s1['support_volume_mm3']:.0f}", _pct(j["single"]), f"{s1['mass_g']:.1f}",
                   _ms(s1["time_s"])] if s1 else ["-"] * 5
         cells += [s2["cuts"], f"{s2['support_volume_mm3']:.0f}", _pct(j["pair"]), f"{s2['mass_g']:.1f}",
