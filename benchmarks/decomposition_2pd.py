@@ -7,6 +7,7 @@ geometry (2D: the part polygons; 3D: the exported part meshes, whose +z is the u
 cover the shape (union within 1 %) and overlap by < 0.5 %.
 
     python benchmarks/decomposition_2pd.py --cases2d 40 --cases3d 20
+    python benchmarks/decomposition_2pd.py --cells   # §4.1 cells at n and 2n on the same shapes (no decomposition)
 """
 from __future__ import annotations
 
@@ -85,6 +86,37 @@ def run(dim: int, n: int, seed: int, samples: int | None = None, directions: int
     return rows
 
 
+def cells_at(shape, n: int) -> tuple[int, int]:
+    """(samples, cells) of the §4.1 stage alone at about ``n`` samples, default parameters."""
+    from slicerplug.decompose.pipeline import _vote_stage, shape_grid, shape_ups
+    from slicerplug.decompose.voting import form_cells, sharpen
+    from slicerplug.progress import Silent
+
+    p = Params()
+    grid = shape_grid(shape, n)
+    ups = shape_ups(shape, 36 if shape.dimension == 2 else 64)
+    votes, _, bases = _vote_stage(grid, ups, Silent())
+    sharp = sharpen(votes, np.array([b.n_bases for b in bases]), n_samples=grid.n,
+                    directions=p.sharpen_directions, min_share=p.base_share, axes=ups[0::2])
+    return grid.n, len(form_cells(sharp)[1])
+
+
+def run_cells(dim: int, n_cases: int, seed: int) -> list[str]:
+    n0 = 5000 if dim == 2 else 10000
+    ratios, shares, out = [], [], []
+    for i in range(n_cases):
+        geom, truth = synthetic.random_2pd(np.random.default_rng(seed + i), dimension=dim)
+        shape = shape_from_polygon(geom) if dim == 2 else shape_from_mesh(geom)
+        (na, ca), (nb, cb) = cells_at(shape, n0), cells_at(shape, 2 * n0)
+        ratios.append(cb / ca)
+        shares.append(max(ca / na, cb / nb))
+        print(f"  {dim}D {i:3d} {truth.family:10s} n={na} cells={ca}  n={nb} cells={cb}  ratio={cb / ca:.2f}",
+              flush=True)
+    out.append(f"| {dim}D | {n_cases} | {statistics.median(ratios):.2f} | {min(ratios):.2f}-{max(ratios):.2f} "
+               f"| {sum(abs(r - 1) < 0.3 for r in ratios)}/{n_cases} | {max(shares):.1%} |")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases2d", type=int, default=40)
@@ -96,7 +128,17 @@ def main() -> None:
                     help="3D as `slicerplug decompose` runs it: slope-aware covers and the cost-model ranking")
     ap.add_argument("--planar-cuts", type=int, default=None,
                     help="override Params.planar_cuts (0: the paper's covers only, no planar-cut alternatives)")
+    ap.add_argument("--cells", action="store_true",
+                    help="only the §4.1 cell counts at n and 2n (2D n = 5000, 3D n = 10000) on the same shapes")
     args = ap.parse_args()
+    if args.cells:
+        print("| set | cases | median cells(2n)/cells(n) | range | within 30 % | max cells / samples |")
+        out = []
+        for dim, n in ((2, args.cases2d), (3, args.cases3d)):
+            if n > 0:
+                out += run_cells(dim, n, args.seed)
+        print("\n".join(out))
+        return
     print("| set | cases | 2 parts & pym>=0.9 & cover | exact: median parts | greedy: 2 parts | greedy: >4 parts "
           "| median s | max s |")
     out = []

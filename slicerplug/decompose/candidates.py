@@ -117,24 +117,32 @@ def part_pyramidality(profiles: BlockProfiles, members: np.ndarray, *, active: n
     return pym, deficit
 
 
-def block_up_vectors(block_of_sample: np.ndarray, support: np.ndarray, n_blocks: int, *,
-                     min_share: float = 0.5) -> np.ndarray:
-    """Candidate up-vectors of every block (§4.2 end, §4.3): the up-vectors its samples support.
+def block_up_vectors(block_of_sample: np.ndarray, base_parts: np.ndarray, part_column: np.ndarray,
+                     n_blocks: int, n_ups: int, *, min_share: float = 0.6) -> np.ndarray:
+    """Candidate up-vectors of every block (§4.2 end, §4.3).
 
-    block_of_sample : (n,) int; support : (n, 2m) bool — sample i lies in the maximal pyramidal part
-    of a strong (sharpened) base along up-vector k (:func:`~.voting.up_support`).
-    A block carries up-vector k when at least ``min_share`` of its samples support it. The paper
-    takes the union over the block's cells; with every direction voting, the union of a block of
-    hundreds of samples holds (nearly) every up-vector and prunes nothing (issue 13), so a share is
-    required instead. A block that no up-vector reaches ``min_share`` for keeps its best-supported
-    up-vector(s). Returns (B, 2m) bool.
+    block_of_sample : (n,) int; base_parts : (q, n) bool — the maximal pyramidal part of every base
+    that survives sharpening (:func:`~.voting.kept_base_parts`); part_column : (q,) int its up-vector.
+    A block carries up-vector k when one kept base along k has a maximal pyramidal part holding at
+    least ``min_share`` of the block's samples: the block then lies in one large pyramidal part along
+    k, and so can join its neighbours in a candidate part along k.
+
+    The paper's set is the union of its cells' up-vectors (those whose vote survives sharpening);
+    every sample votes along every up-vector for *some* base whose maximal part contains it, so that
+    union holds nearly every up-vector of every block (issue 13: 98-100 %) and prunes nothing. A
+    block that no up-vector reaches ``min_share`` for keeps its best-covered up-vector(s).
+    Returns (B, 2m) bool.
     """
-    share = np.zeros((n_blocks, support.shape[1]))
-    np.add.at(share, block_of_sample, support.astype(float))
-    share /= np.maximum(np.bincount(block_of_sample, minlength=n_blocks), 1)[:, None]
-    ups = share >= min_share
+    size = np.maximum(np.bincount(block_of_sample, minlength=n_blocks), 1).astype(np.float32)
+    onehot = np.zeros((len(block_of_sample), n_blocks), dtype=np.float32)
+    onehot[np.arange(len(block_of_sample)), block_of_sample] = 1.0
+    share = (base_parts.astype(np.float32) @ onehot) / size  # (q, B)
+    best = np.zeros((n_ups, n_blocks), dtype=np.float32)
+    np.maximum.at(best, part_column, share)
+    best = best.T
+    ups = best >= min_share
     weak = ~ups.any(axis=1)
-    ups[weak] = share[weak] >= share[weak].max(axis=1, keepdims=True) - 1e-12
+    ups[weak] = best[weak] >= best[weak].max(axis=1, keepdims=True) - 1e-6
     return ups
 
 

@@ -28,7 +28,7 @@ from .directions import directions_2d, directions_3d
 from .pyramidality import mask_deficit
 from .slope import candidate_slope_pym, reach_cells
 from .solutions import Solution, cut_solution, planar_cuts, solution, whole_solution
-from .voting import cast_votes, form_cells, sharpen, up_support
+from .voting import cast_votes, form_cells, kept_base_parts, sharpen
 
 if TYPE_CHECKING:  # the shape module imports nothing from here; avoid a hard import at load
     from ..shape import Shape
@@ -53,10 +53,11 @@ class Params:
     seed: int = 0
     k_spread: int = 5
     # §4.1 sharpening (voting.sharpen): base directions kept (the most concentrated votes) and the
-    # least vote share of a kept base; §4.3: a block's up-vectors are those >= block_up_share of its samples support
+    # least vote share of a kept base; §4.3: a block carries an up-vector when one kept base's maximal
+    # pyramidal part along it holds >= block_up_share of the block (candidates.block_up_vectors)
     sharpen_directions: int = 4
     base_share: float = 0.1
-    block_up_share: float = 0.5
+    block_up_share: float = 0.6
     # slope-aware candidates (issue 5 item 5): surfaces at least this steep from the horizontal print
     # without support; their covers are added as alternatives. None: the paper's strict pyramidality only
     slope_deg: float | None = None
@@ -152,16 +153,26 @@ def decompose(shape: Shape, params: Params = Params(), *, progress: Reporter | N
 def _vote_stage(grid: BaseGrid, ups: np.ndarray, progress: Reporter):
     m = len(ups) // 2
     votes = np.full((grid.n, 2 * m), -1, dtype=np.int32)
-    dgrids, caps, nbs = [], [], []
+    dgrids, bases_l = [], []
     for j in range(m):
         dg = direction_grid(grid, ups[2 * j])
         bases = direction_bases(dg)
         votes[:, 2 * j], votes[:, 2 * j + 1] = cast_votes(dg, bases)
         dgrids.append(dg)
-        caps.append(bases.capacity)
-        nbs.append(bases.n_bases)
+        bases_l.append(bases)
         progress.advance(j + 1, m, "directions")
-    return votes, dgrids, caps, np.array(nbs)
+    return votes, dgrids, bases_l
+
+
+def _base_parts(kept: np.ndarray, dgrids, bases_l):
+    """Maximal pyramidal parts of the bases that pass the base test of sharpening (``kept`` : (n, 2m),
+    every direction): (q, n) bool and their up-vector column (q,)."""
+    parts, cols = [], []
+    for j, (dg, b) in enumerate(zip(dgrids, bases_l)):
+        k_up, k_dn = (np.unique(kept[:, c][kept[:, c] >= 0]) for c in (2 * j, 2 * j + 1))
+        parts.append(kept_base_parts(dg, b, k_up, k_dn))
+        cols.append(np.repeat([2 * j, 2 * j + 1], [len(k_up), len(k_dn)]))
+    return np.concatenate(parts), np.concatenate(cols)
 
 
 def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decomposition:
@@ -182,9 +193,12 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
     lap("samples")
 
     progress.stage("voting")
-    votes, dgrids, caps, nbs = _vote_stage(grid, ups, progress)
-    sharp = sharpen(votes, nbs, n_samples=grid.n, directions=params.sharpen_directions, min_share=params.base_share)
-    support = up_support(votes, nbs, min_share=params.base_share)
+    votes, dgrids, bases_l = _vote_stage(grid, ups, progress)
+    caps, nbs = [b.capacity for b in bases_l], np.array([b.n_bases for b in bases_l])
+    sharp = sharpen(votes, nbs, n_samples=grid.n, directions=params.sharpen_directions, min_share=params.base_share,
+                    axes=ups[0::2])
+    strong = sharpen(votes, nbs, n_samples=grid.n, directions=m, min_share=params.base_share)  # base test only
+    base_parts, part_column = _base_parts(strong, dgrids, bases_l)
     cell_of_sample, cell_votes = form_cells(sharp)
     cell_size = np.bincount(cell_of_sample)
     lap("cells")
@@ -221,7 +235,7 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         labels = blk.refine_by_planes(labels, grid.samples, planes, reach=3.0 * grid.pitch)
         labels = blk.connected_blocks(labels, grid.sample_id, min_size=min_block)
         B = int(labels.max()) + 1
-        block_ups = block_up_vectors(labels, support, B, min_share=params.block_up_share)
+        block_ups = block_up_vectors(labels, base_parts, part_column, B, 2 * m, min_share=params.block_up_share)
         prof = block_profiles(dgrids, labels, B)
         graph = block_graph(labels, pairs, B)
         cands = enumerate_candidates(graph, prof, block_ups)

@@ -7,12 +7,42 @@ above the median base of ``A`` votes for the median, otherwise for the lowest ba
 Along ``-u`` the same holds with the run's top. All of it is vectorised: a segmented running
 maximum over the cells of each column run (integer keys ``run * K + rank``).
 
-Sharpening: per base direction (the two up-vectors of an axis) the variance of the vote counts over
-its bases is compared with that of a hypothesised distribution — the ``2n`` votes spread evenly over
-``nb = n // 100`` of its bases; below it, both columns are zeroed. Otherwise bases receiving fewer
-votes than the average of the voted bases are dropped. "Zeroed" is ``-1`` here.
+Sharpening, the paper's way and why not here. §4.1/§5: a base direction is zeroed when the variance
+of its bases' vote counts ``c`` is below that of a hypothesised distribution, the votes spread evenly
+over ``nb = n // 100`` bases. With ``N`` bases and ``T = sum c`` votes, ``var(c) = sum c^2 / N - (T/N)^2``
+and the hypothesis has ``sum c^2 = T^2 / nb``, so the test is exactly
 
-Cells: samples with identical rows of the sharpened vote matrix.
+    zero direction j  <=>  n_eff_j = T^2 / sum c^2  >  nb = n / 100,
+
+a threshold on the effective number of voted bases (:func:`effective_bases`). On our vote matrices
+``n_eff`` is 3.6-31 for every direction (2D star, H, house, mushroom, cross at n = 5000 and 10000;
+3D ``examples/mushroom.stl``, 64 axes: 3.5 and up), far below 50 (n = 5000) or 100 (n = 10000): the
+test zeroes 0 of 36 directions in 2D and 0 of 64 on the mushroom, and because ``nb`` grows with ``n``
+it can only zero fewer as the sampling gets finer — the opposite of the paper's statement that the
+number of cells does not grow with ``n``. The base test ("fewer votes than the average") then
+keeps 6-12 bases per column, and the intersection of 72 such partitions is the samples themselves
+(4705 cells of 4998 samples on the star, 9950 of 10002 on an H, 10378 of 10378 on the mushroom).
+
+What is used instead (:func:`sharpen`), keeping the paper's two tests and their statistic:
+
+- direction test: the same ``n_eff``, but a fixed budget — the ``directions`` (4) directions with
+  the fewest effective bases are kept;
+- base test: the paper's "below the average" plus a floor of ``min_share`` (10 %) of the samples:
+  on a raster a slowly growing capacity makes every point vote for the slice it sits on, so many
+  slices get 3-8 % of the votes each without being bases of large parts.
+
+Measured (``python benchmarks/decomposition_2pd.py --cells --cases3d 10``; the 40 2D 2PD shapes at
+n = 5000 and 10000, the first 10 3D ones at 10000 and 20000): see benchmarks/RESULTS.md, 2PD
+section. In short, 2D: 52-264 cells (at most 5.3 % of the samples), cells(2n)/cells(n) median
+1.02 and within 30 % on 26 of 40 shapes; the rest move by up to 2x because a kept direction trades
+places with another of nearly the same ``n_eff`` at the other n. Keeping no two directions within
+15 degrees (``axes``, ``min_angle_deg``) makes that 31 of 40 but costs 2PD covers (a near-parallel
+pair is sometimes the one that finds the cut), so it is off by default. Cells without an interior
+sample (raster slivers) merged into their neighbours: 35-90 cells, but the median ratio rises to
+1.14 (a strip two samples thick at n is three at 2n), so not used.
+``sharpen(..., directions=None)`` is the paper's literal test.
+
+Cells: samples with identical rows of the sharpened vote matrix (§4.1 "Cell formation").
 """
 from __future__ import annotations
 
@@ -106,15 +136,18 @@ def effective_bases(votes: np.ndarray, n_bases: np.ndarray) -> np.ndarray:
     return out
 
 
-def sharpen(votes: np.ndarray, n_bases: np.ndarray, *, n_samples: int, directions: int | None = 6,
-            min_share: float = 0.05) -> np.ndarray:
+def sharpen(votes: np.ndarray, n_bases: np.ndarray, *, n_samples: int, directions: int | None = 4,
+            min_share: float = 0.1, axes: np.ndarray | None = None, min_angle_deg: float = 0.0) -> np.ndarray:
     """Vote sharpening (§4.1) of a vote matrix.
 
     votes : (n, 2m) int — local base ids per up-vector; columns 2j and 2j+1 are the two up-vectors
     of base direction j and index the same bases. n_bases : (m,) bases per direction.
 
     Direction test: ``directions`` = the number of base directions kept, those with the fewest
-    effective voted bases (the highest vote variance); the others' two columns are zeroed.
+    effective voted bases (the highest vote variance); the others' two columns are zeroed. With
+    ``axes`` : (m, d) the base directions' unit vectors, a direction within ``min_angle_deg`` of one
+    already kept is skipped (two nearly parallel directions cut the shape into slivers between their
+    nearly coincident base lines: cells that only the raster makes).
     ``directions=None`` is the paper's literal test (zero a direction whose variance is below that
     of ``2n`` votes spread evenly over ``n // 100`` bases, i.e. whose effective base count exceeds
     ``n // 100``); it zeroes nothing on our vote matrices, see the module docstring.
@@ -136,8 +169,15 @@ def sharpen(votes: np.ndarray, n_bases: np.ndarray, *, n_samples: int, direction
         keep_dir = (eff <= nb_hyp) | (n_bases <= nb_hyp)
     else:
         keep_dir = np.zeros(m, dtype=bool)
-        order = np.argsort(eff, kind="stable")
-        keep_dir[order[np.isfinite(eff[order])][:directions]] = True
+        cos_max = np.cos(np.radians(min_angle_deg))
+        chosen: list[int] = []
+        for j in np.argsort(eff, kind="stable"):
+            if len(chosen) == directions or not np.isfinite(eff[j]):
+                break
+            if axes is not None and chosen and (np.abs(axes[chosen] @ axes[j]) > cos_max).any():
+                continue
+            chosen.append(int(j))
+        keep_dir[chosen] = True
     for j in range(m):
         sub = out[:, 2 * j:2 * j + 2]
         if not keep_dir[j]:
@@ -152,16 +192,33 @@ def sharpen(votes: np.ndarray, n_bases: np.ndarray, *, n_samples: int, direction
     return out
 
 
-def up_support(votes: np.ndarray, n_bases: np.ndarray, *, min_share: float = 0.05) -> np.ndarray:
-    """Which up-vectors each sample supports: (n, 2m) bool.
+def kept_base_parts(dgrid: DirectionGrid, bases: DirectionBases, kept_up: np.ndarray,
+                    kept_down: np.ndarray) -> np.ndarray:
+    """The maximal pyramidal part (§4.1) of every kept base of one direction, as sample masks.
 
-    Sample i supports up-vector k when its vote along k survives the base test of :func:`sharpen`
-    (it lies in the maximal pyramidal part of a strong base along k). The direction test is not
-    applied: it keeps cells coherent (few directions), while a block's candidate up-vectors (§4.3)
-    must not lose every up-vector outside those few directions.
+    kept_up, kept_down : (q_u,), (q_d,) base ids that survive sharpening along ``dgrid.up`` / ``-up``.
+    The maximal pyramidal part of base ``g`` along ``u`` is, in every column run crossing ``g``, the
+    cells from ``g`` up (along ``-u``: down). Returns (q_u + q_d, n) bool.
     """
-    m = votes.shape[1] // 2
-    return sharpen(votes, n_bases, n_samples=len(votes), directions=m, min_share=min_share) >= 0
+    H = dgrid.occ.shape[0]
+    C = dgrid.occ[0].size
+    cell_run = bases.cell_run.reshape(H, -1)
+    cell_base = bases.cell_base.reshape(H, -1)
+    s_row, s_col = np.divmod(dgrid.sample_cell, C)
+    s_run = cell_run[s_row, s_col]
+    occ = cell_base >= 0
+    nr = len(bases.run_bottom)
+    pair = np.unique(cell_base[occ].astype(np.int64) * nr + cell_run[occ])
+    p_base, p_run = pair // nr, pair % nr
+    out = np.zeros((len(kept_up) + len(kept_down), len(s_run)), dtype=bool)
+    crosses = np.zeros(nr + 1, dtype=bool)  # index nr: samples outside every run (none expected)
+    s_run = np.where(s_run >= 0, s_run, nr)
+    for i, (g, up) in enumerate([(g, True) for g in kept_up] + [(g, False) for g in kept_down]):
+        crosses[:] = False
+        crosses[p_run[p_base == g]] = True
+        row = bases.base_row[g]
+        out[i] = crosses[s_run] & ((s_row >= row) if up else (s_row <= row))
+    return out
 
 
 def form_cells(votes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -171,3 +228,5 @@ def form_cells(votes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     cell_votes, cell_of_sample = np.unique(votes, axis=0, return_inverse=True)
     return cell_of_sample.ravel(), cell_votes
+
+
