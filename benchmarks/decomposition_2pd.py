@@ -52,6 +52,14 @@ def check_3d(mesh, decomp, out, rank=None):
     return pyms, abs(sum(vols) - mesh.volume) / mesh.volume, doc
 
 
+def _mean(v):
+    return f"{np.mean(v):.1f}" if v else "-"
+
+
+def _span(v) -> str:
+    return f"{statistics.median(v):g} ({min(v):g}-{max(v):g})"
+
+
 def run(dim: int, n: int, seed: int, samples: int | None = None, directions: int | None = None,
         planar_cuts: int | None = None, ranked: bool = False):
     rows = []
@@ -80,9 +88,14 @@ def run(dim: int, n: int, seed: int, samples: int | None = None, directions: int
         ok = parts == 2 and min(pyms) >= 0.9 and cover_err < 0.01 and overlap < 0.005
         rows.append(dict(family=truth.family, source=source, parts=parts, pym_min=min(pyms), cover_err=cover_err,
                          overlap=overlap, ok=ok, greedy_parts=g.best.part_count, seconds=secs,
-                         cells=d.counts["cells"], blocks=d.counts["blocks"], cands=d.counts["candidates"]))
+                         cells=d.counts["cells"], blocks=d.counts["blocks"], cands=d.counts["candidates"],
+                         pruned=d.counts.get("subsets_pruned_by_ups", 0),
+                         ups=float(np.mean(d.counts.get("ups_per_block") or [0])) / d.counts.get("up_vectors", 1)))
         print(f"  {dim}D {i:3d} {truth.family:10s} {source:10s} parts={parts} greedy={g.best.part_count} "
-              f"pym_min={min(pyms):.3f} cover_err={cover_err:.4f} ok={ok} {secs:.2f}s", flush=True)
+              f"pym_min={min(pyms):.3f} cover_err={cover_err:.4f} ok={ok} {secs:.2f}s "
+              f"cells={d.counts['cells']}/{d.counts['samples']} blocks={d.counts['blocks']} "
+              f"cands={d.counts['candidates']} pruned={d.counts.get('subsets_pruned_by_ups')} "
+              f"ups/block={_mean(d.counts.get('ups_per_block'))}/{d.counts.get('up_vectors')}", flush=True)
     return rows
 
 
@@ -159,6 +172,10 @@ def main() -> None:
                 by_source[r["source"]] = by_source.get(r["source"], 0) + 1
         out.append(f"|  successes by source: {', '.join(f'{k} {v}' for k, v in sorted(by_source.items()))} "
                    "| | | | | | | |")
+        out.append(f"|  cells {_span([r['cells'] for r in rows])}, blocks {_span([r['blocks'] for r in rows])}, "
+                   f"candidates {_span([r['cands'] for r in rows])}, subsets pruned by up-vectors "
+                   f"{_span([r['pruned'] for r in rows])}, up-vectors per block {_span([round(100 * r['ups']) for r in rows])} % "
+                   "(median (range) over the cases, at the best answer's k) | | | | | | | |")
         fails = [r for r in rows if not r["ok"]]
         for r in fails:
             out.append(f"|  fail: {r['family']} | parts {r['parts']} | pym_min {r['pym_min']:.3f} | "
