@@ -1,15 +1,18 @@
 """Speed and memory of the G-code evaluator, side by side with the ``gcodeparser`` PyPI package.
 
 Builds a ~100 MB G-code file in a temporary directory by repeating a real PrusaSlicer slice (made
-here with prusa-slicer when available, else the test fixture), then measures in one run:
+here with prusa-slicer when available, else the test fixture), then measures, in rounds that run
+every contender once (so a change in the machine's load hits them alike), the median of N rounds:
 
-- parse + per-feature tally (``evaluate_gcode(..., planner=False)``): lines/s;
-- the full evaluation with the trapezoid planner: moves/s;
-- ``gcodeparser.parse_gcode_lines`` iterating the same file (parsing only, no tally): lines/s;
+- ``slicerplug cost FILE --json`` as users run it: a fresh process, start-up and imports included,
+  the full evaluation (tally + planner time): lines/s;
+- ``gcodeparser.parse_gcode_lines`` iterating the same file in a fresh process (parsing only, no
+  tally, no time): lines/s, and the ratio of the two (wall and CPU time);
+- in-process ``evaluate_gcode`` with and without the planner (no start-up);
 - peak RSS of a fresh process evaluating the 100 MB file and a 1 GB stream (the same bytes ten
   times, fed as an iterable) — memory must not grow with the input.
 
-    python benchmarks/gcode_speed.py [--mb 100] [--stream-gb 1.0] [--skip-gcodeparser]
+    python benchmarks/gcode_speed.py [--mb 100] [--stream-gb 1.0] [--repeat 3] [--skip-gcodeparser]
 
 Needs ``pip install gcodeparser`` for the comparison (not a dependency of the package).
 """
@@ -17,9 +20,12 @@ from __future__ import annotations
 
 import argparse
 import gzip
+import importlib.util
 import json
 import os
+import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -94,72 +100,87 @@ def child_rss(mode: str, path: Path, reps: int) -> dict:
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
+_GP_CHILD = r"""
+import sys
+from gcodeparser import parse_gcode_lines
+n = 0
+with open(sys.argv[1], "r", encoding="utf-8", errors="replace") as fh:
+    for _ in parse_gcode_lines(fh):
+        n += 1
+print(n)
+"""
+
+
+def run_child(cmd: list[str]) -> tuple[float, float, str]:
+    """Wall and CPU seconds (user + sys of the child) of one fresh process, and its stdout."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    w0 = time.perf_counter()
+    res = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=str(ROOT))
+    w = time.perf_counter() - w0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return w, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), res.stdout
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mb", type=float, default=100.0, help="size of the test file (MB)")
     ap.add_argument("--stream-gb", type=float, default=1.0, help="size of the streamed input for the RSS test")
     ap.add_argument("--skip-gcodeparser", action="store_true")
-    ap.add_argument("--repeat", type=int, default=3, help="best wall time of N runs of ours (the machine is shared)")
+    ap.add_argument("--repeat", type=int, default=3, help="rounds; medians are reported (the machine is shared)")
     args = ap.parse_args(argv)
 
     from costmodel.gcode import evaluate_gcode
 
+    have_gp = not args.skip_gcodeparser and importlib.util.find_spec("gcodeparser") is not None
+    if not args.skip_gcodeparser and not have_gp:
+        print("gcodeparser not installed (pip install gcodeparser); skipping the comparison", file=sys.stderr)
     with tempfile.TemporaryDirectory(prefix="gcode_speed_") as tmpd:
         tmp = Path(tmpd)
         path, body, _ = build_file(tmp, args.mb)
         size = path.stat().st_size
         with open(path, "rb") as fh:
             nlines = sum(chunk.count(b"\n") for chunk in iter(lambda: fh.read(1 << 24), b""))
-        rows = []
-
-        def timed(fn, repeat=1):
-            best = None
-            for _ in range(repeat):
+        runs: dict[str, list[tuple[float, float]]] = {}
+        load = []
+        cli = [sys.executable, "-m", "slicerplug", "cost", str(path), "--json"]
+        doc = None
+        for _ in range(args.repeat):
+            load.append(os.getloadavg()[0])
+            w, c, out = run_child(cli)
+            runs.setdefault("cli", []).append((w, c))
+            doc = json.loads(out)
+            if have_gp:
+                w, c, _out = run_child([sys.executable, "-c", _GP_CHILD, str(path)])
+                runs.setdefault("gp", []).append((w, c))
+            for key, planner in (("full", True), ("tally", False)):
                 w0, c0 = time.perf_counter(), time.process_time()
-                out = fn()
-                w, c = time.perf_counter() - w0, time.process_time() - c0
-                if best is None or w < best[1]:
-                    best = (out, w, c)
-            return best
-
-        c, w, cpu = timed(lambda: evaluate_gcode(path, planner=False), args.repeat)
-        rows.append((f"slicerplug: parse + per-feature tally (best of {args.repeat})", w, cpu, f"{nlines / w / 1e6:.2f} M lines/s"
-                     f" (CPU {nlines / cpu / 1e6:.2f})"))
-        tally_w, tally_cpu = w, cpu
-        c, w, cpu = timed(lambda: evaluate_gcode(path), args.repeat)
-        rows.append((f"slicerplug: full, tally + planner time (best of {args.repeat})", w, cpu,
-                     f"{c.moves / w / 1e3:.0f} k moves/s (CPU {c.moves / cpu / 1e3:.0f}); {nlines / w / 1e6:.2f} M lines/s"))
-        full_w, full_cpu = w, cpu
-        gp = None
-        if not args.skip_gcodeparser:
-            try:
-                from gcodeparser import parse_gcode_lines
-            except ImportError:
-                print("gcodeparser not installed (pip install gcodeparser); skipping the comparison", file=sys.stderr)
-            else:
-                def run_gp():
-                    n = 0
-                    with open(path, "r", encoding="utf-8", errors="replace") as fh:
-                        for _ in parse_gcode_lines(fh):
-                            n += 1
-                    return n
-
-                _, w, cpu = timed(run_gp)
-                gp, gp_cpu = w, cpu
-                rows.append(("gcodeparser 0.3.0: parse only", w, cpu, f"{nlines / w / 1e6:.3f} M lines/s"))
+                cost = evaluate_gcode(path, planner=planner)
+                runs.setdefault(key, []).append((time.perf_counter() - w0, time.process_time() - c0))
         reps_stream = max(1, round(args.stream_gb * 1e9 / size))
         rss_file = child_rss("file", path, 1)
         rss_stream = child_rss("stream", path, reps_stream)
 
-    print(f"File: {size / 1e6:.0f} MB, {nlines:,} lines, {c.moves:,} moves (a real PrusaSlicer 2.5 slice repeated);"
-          f" machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the end\n")
-    print("| run | wall s | CPU s | throughput |")
-    print("|---|---:|---:|---|")
-    for name, w, cpu, thr in rows:
-        print(f"| {name} | {w:.1f} | {cpu:.1f} | {thr} |")
-    if gp:
-        print(f"\nspeed-up vs gcodeparser (same file): parse+tally {gp / tally_w:.1f}x wall, {gp_cpu / tally_cpu:.1f}x CPU;"
-              f" full evaluation {gp / full_w:.1f}x wall, {gp_cpu / full_cpu:.1f}x CPU")
+    def med(key, i):
+        return statistics.median(r[i] for r in runs[key])
+
+    print(f"File: {size / 1e6:.0f} MB, {nlines:,} lines, {doc['moves']:,} moves (a real PrusaSlicer 2.5 slice repeated);"
+          f" machine: {os.cpu_count()} cores, load average {min(load):.1f}-{max(load):.1f} at the start of the"
+          f" rounds, {os.getloadavg()[0]:.1f} at the end; medians of {args.repeat} rounds\n")
+    print("| run | wall s | CPU s | throughput (wall) | throughput (CPU) |")
+    print("|---|---:|---:|---:|---:|")
+    names = {"cli": "`slicerplug cost FILE --json` (fresh process: start-up + tally + planner time)",
+             "gp": "gcodeparser 0.3.0, fresh process: parse only",
+             "full": "in-process `evaluate_gcode(path)` (tally + planner time)",
+             "tally": "in-process `evaluate_gcode(path, planner=False)` (parse + tally)"}
+    for key in ("cli", "gp", "full", "tally"):
+        if key in runs:
+            w, c = med(key, 0), med(key, 1)
+            print(f"| {names[key]} | {w:.2f} | {c:.2f} | {nlines / w / 1e6:.2f} M lines/s | {nlines / c / 1e6:.2f} M lines/s |")
+    if "gp" in runs:
+        print(f"\n`slicerplug cost --json` vs gcodeparser (same file, same rounds): {med('gp', 0) / med('cli', 0):.1f}x wall,"
+              f" {med('gp', 1) / med('cli', 1):.1f}x CPU; per round (wall): "
+              + ", ".join(f"{g[0] / c[0]:.1f}x" for g, c in zip(runs["gp"], runs["cli"])))
+    print(f"\nplanner time of the file: {doc['time_s']:.3f} s over {doc['moves']:,} moves")
     print("\n| input (full evaluation, fresh process) | lines | layers in the result | peak RSS MB (after imports) |")
     print("|---|---:|---:|---:|")
     print(f"| file, {size / 1e6:.0f} MB | {rss_file['lines']:,} | {rss_file['layers']:,} | {rss_file['rss_mb']:.0f}"
