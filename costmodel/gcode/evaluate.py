@@ -200,52 +200,18 @@ class _Evaluator:
             self._layers(layer_lines, rows)
 
     def _moves(self, tok, rows, rcmd, snaps, s, feat, layer, syncs) -> None:
+        """Positions, extrusion and (with the planner) the time of a chunk's motion ``rows``."""
         if rows.size == 0:
             for _line, dwell in syncs:
                 if self.planner is not None:
                     self.tally.add_time(*self.planner.finish())
                 self.extra_time[self.feature] += dwell
             return
-        m = Machine.columns
-        one = snaps.shape[0] == 1
-
-        def col(name):
-            c = snaps[:, m[name]]
-            return c[0] if one or (c == c[0]).all() else c[s]
-
-        scale = col("scale")
+        state = _SnapshotColumns(snaps, s)
+        scale = state.rows("scale")
         unit = np.ndim(scale) == 0 and scale == 1.0
-        is92 = rcmd == G92
-        is28 = rcmd == G28
-        special = bool(is92.any() or is28.any())
-        ismove = ~is92
-        vals = tok.values[:4][:, rows]  # X Y Z E words of the motion rows, (4, nr)
-        if not unit:
-            vals = vals * scale
-        none_given = None
-        if special:
-            resets = np.flatnonzero(is92 | is28)
-            none_given = np.zeros(rows.size, bool)
-            none_given[resets] = np.isnan(vals[:, resets]).all(axis=0)
-            if "X" not in self.want:  # X/Y words were not parsed: look at the (rare) G92/G28 lines
-                for j in np.flatnonzero(none_given & (is92 | is28)):
-                    code = tok.code(int(rows[j])).upper()
-                    none_given[j] = b"X" not in code[3:] and b"Y" not in code[3:]
-        newpos, delta = rebuild_positions(vals, is92, is28, rel_xyz=col("rel_xyz") > 0, rel_e=col("rel_e") > 0,
-                                          start=self.pos, none_given=none_given,
-                                          axes=range(4) if self.planner is not None else (2, 3))
-        self.pos = newpos[:, -1].copy()
-        # extrusion: net E beyond its running maximum
-        net = np.cumsum(delta[3])
-        net += self.net_e
-        runmax = np.maximum(net, self.max_e)
-        np.maximum.accumulate(runmax, out=runmax)
-        extr = np.empty_like(net)
-        extr[0] = net[0] - self.max_e
-        np.subtract(net[1:], runmax[:-1], out=extr[1:])
-        np.maximum(extr, 0.0, out=extr)
-        self.net_e = float(net[-1])
-        self.max_e = float(runmax[-1])
+        newpos, delta = self._positions(tok, rows, rcmd, state, scale)
+        extr, self.net_e, self.max_e = extrusion_beyond_max(delta[3], net_e=self.net_e, max_e=self.max_e)
         self.tally.add_extrusion(feat, layer, extr, newpos[2])
         if self.planner is None:
             return
@@ -253,13 +219,38 @@ class _Evaluator:
         f = tok.values[_COL["F"], rows]
         if not unit:
             f = f * scale
-        fgiven = (f > 0) & ismove  # NaN compares False
-        feed = ffill(f, fgiven, self.feed)
+        feed = ffill(f, (f > 0) & (rcmd != G92), self.feed)  # NaN compares False
         self.feed = float(feed[-1])
+        blocks, idx = self._blocks(tok, rows, rcmd, state, scale, newpos, delta, feed, extr, feat, layer)
+        self._plan(blocks, rows[idx], feat[idx], syncs)
+
+    def _positions(self, tok, rows, rcmd, state, scale):
+        """(4, nr) logical positions and displacements of the motion rows (see :mod:`.positions`)."""
+        is92 = rcmd == G92
+        is28 = rcmd == G28
+        vals = tok.values[:4][:, rows]  # X Y Z E words of the motion rows, (4, nr)
+        if not (np.ndim(scale) == 0 and scale == 1.0):
+            vals = vals * scale
+        none_given = None
+        if is92.any() or is28.any():
+            resets = np.flatnonzero(is92 | is28)
+            none_given = np.zeros(rows.size, bool)
+            none_given[resets] = np.isnan(vals[:, resets]).all(axis=0)
+            if "X" not in self.want:  # X/Y words were not parsed: look at the (rare) G92/G28 lines
+                for j in np.flatnonzero(none_given & (is92 | is28)):
+                    code = tok.code(int(rows[j])).upper()
+                    none_given[j] = b"X" not in code[3:] and b"Y" not in code[3:]
+        newpos, delta = rebuild_positions(vals, is92, is28, rel_xyz=state.rows("rel_xyz") > 0,
+                                          rel_e=state.rows("rel_e") > 0, start=self.pos, none_given=none_given,
+                                          axes=range(4) if self.planner is not None else (2, 3))
+        self.pos = newpos[:, -1].copy()
+        return newpos, delta
+
+    def _blocks(self, tok, rows, rcmd, state, scale, newpos, delta, feed, extr, feat, layer):
+        """The planner's :class:`Blocks` for the rows that move (arcs as chords), and their row indices."""
         dx, dy, dz, de = delta
         xyz = (dx != 0) | (dy != 0) | (dz != 0)
-        moving = ismove & (xyz | (de != 0))
-        idx = np.flatnonzero(moving)
+        idx = np.flatnonzero((rcmd != G92) & (xyz | (de != 0)))
         self.moves += idx.size
         d = delta[:, idx].T  # (m, 4) with contiguous columns
         xyz = xyz[idx]
@@ -272,50 +263,89 @@ class _Evaluator:
             d, src = expand_arcs(d, start_xy, ij, tok.values[_COL["R"], rows[idx]] * sc, rc == G2, is_arc)
             idx = idx[src]
             xyz = xyz[src]
-
-        def mcol(name, width=1):
-            c = snaps[:, m[name]: m[name] + width]
-            if one or (c == c[0]).all():
-                return np.broadcast_to(c[0], (idx.size, width)) if width > 1 else float(c[0, 0])
-            c = c[s[idx]]
-            return c if width > 1 else c[:, 0]
-
         # kind of move: 0 print (or a move without extrusion along z), 1 travel, 2 E only
         travel = xyz & ~(d[:, 3] > 0)
         kind = travel.view(np.int8) + 2 * (~xyz).view(np.int8)
-        fmm = feed[idx] * (mcol("speed_factor") / 60.0)
-        min_feed, min_travel = mcol("min_feed"), mcol("min_travel_feed")
+        fmm = feed[idx] * (state.moves("speed_factor", idx) / 60.0)
+        min_feed, min_travel = state.moves("min_feed", idx), state.moves("min_travel_feed", idx)
         if np.any(min_feed) or np.any(min_travel):
             fmm = np.maximum(fmm, _pick(kind, (min_feed, min_travel, min_feed)))
-        accel = _pick(kind, (mcol("accel"), mcol("travel_accel"), mcol("retract_accel")))
+        accel = _pick(kind, (state.moves("accel", idx), state.moves("travel_accel", idx),
+                             state.moves("retract_accel", idx)))
         fi = feat[idx]
         keep = (extr[idx] > 0) | (fi == CUSTOM)  # a move that does not extrude is travel
         tfeat = fi * keep + TRAVEL * ~keep
-        labels = np.stack([tfeat, layer[idx]], axis=1)
-        corner = np.broadcast_to(mcol("corner"), idx.shape)
-        blocks = Blocks(delta_mm=d, feed_mm_s=fmm, accel_mm_s2=accel, max_feed_mm_s=mcol("max_feed_x", 4),
-                        max_accel_mm_s2=mcol("max_acc_x", 4), jerk_mm_s=mcol("jerk_x", 4), corner=corner,
-                        labels=labels)
+        blocks = Blocks(delta_mm=d, feed_mm_s=fmm, accel_mm_s2=accel, max_feed_mm_s=state.moves("max_feed_x", idx, 4),
+                        max_accel_mm_s2=state.moves("max_acc_x", idx, 4), jerk_mm_s=state.moves("jerk_x", idx, 4),
+                        corner=np.broadcast_to(state.moves("corner", idx), idx.shape),
+                        labels=np.stack([tfeat, layer[idx]], axis=1))
+        return blocks, idx
+
+    def _plan(self, blocks: Blocks, row_lines, row_feat, syncs) -> None:
+        """Plan ``blocks``; synchronising commands (dwell, tool change) bring the planner to a stop."""
         if not syncs:
             self.tally.add_time(*self.planner.add(blocks))
             return
-        # split at synchronising commands (dwell, tool change): the planner comes to a stop there
-        row_lines = rows[idx]
         start = 0
         for line, dwell in syncs:
             stop = int(np.searchsorted(row_lines, line))
             if stop > start:
                 self.tally.add_time(*self.planner.add(_take(blocks, slice(start, stop))))
             self.tally.add_time(*self.planner.finish())
-            fk = self.feature if stop >= idx.size else int(feat[idx][min(stop, idx.size - 1)])
+            fk = self.feature if stop >= row_lines.size else int(row_feat[min(stop, row_lines.size - 1)])
             self.extra_time[fk] += dwell
             start = stop
-        if start < idx.size:
-            self.tally.add_time(*self.planner.add(_take(blocks, slice(start, idx.size))))
+        if start < row_lines.size:
+            self.tally.add_time(*self.planner.add(_take(blocks, slice(start, row_lines.size))))
 
     def finish(self) -> None:
         if self.planner is not None:
             self.tally.add_time(*self.planner.finish())
+
+
+class _SnapshotColumns:
+    """Machine-state columns of a chunk's snapshots (:meth:`Machine.run_events`) per motion row or per
+    move: one float when the chunk does not change the column, else an array.
+
+    snaps : (k, ncol) float — the states in force from each snapshot on; s : (nr,) int — the snapshot
+    of each motion row."""
+
+    def __init__(self, snaps: np.ndarray, s: np.ndarray):
+        self.snaps, self.s = snaps, s
+
+    def _const(self, c: np.ndarray) -> bool:
+        return c.shape[0] == 1 or bool((c == c[0]).all())
+
+    def rows(self, name: str):
+        c = self.snaps[:, Machine.columns[name]]
+        return c[0] if self._const(c) else c[self.s]
+
+    def moves(self, name: str, idx: np.ndarray, width: int = 1):
+        k = Machine.columns[name]
+        c = self.snaps[:, k: k + width]
+        if self._const(c):
+            return np.broadcast_to(c[0], (idx.size, width)) if width > 1 else float(c[0, 0])
+        c = c[self.s[idx]]
+        return c if width > 1 else c[:, 0]
+
+
+def extrusion_beyond_max(de: np.ndarray, *, net_e: float, max_e: float):
+    """Extrusion of each row: the part of the net E motion beyond its running maximum, so a retraction
+    and the unretraction that refills it extrude nothing (the slicers' "filament used").
+
+    de : (n,) float — E displacement per row; ``net_e``/``max_e``: net E and its maximum so far.
+    Returns ``(extr (n,), net_e, max_e)`` after the rows:
+    ``extr_i = max(0, net_i - max(max_e, net_0..net_{i-1}))`` with ``net_i = net_e + sum_{j<=i} de_j``.
+    """
+    net = np.cumsum(de)
+    net += net_e
+    runmax = np.maximum(net, max_e)
+    np.maximum.accumulate(runmax, out=runmax)
+    extr = np.empty_like(net)
+    extr[0] = net[0] - max_e
+    np.subtract(net[1:], runmax[:-1], out=extr[1:])
+    np.maximum(extr, 0.0, out=extr)
+    return extr, float(net[-1]), float(runmax[-1])
 
 
 def _pick(kind: np.ndarray, options) -> np.ndarray:
