@@ -262,7 +262,7 @@ def _screen(grid, mask, normals, *, heights, reach, grids, min_size, refine, kee
 
 def bsp_search(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: DirectionGrids, part_cost_mm3: float,
                depth: int = 4, beam: int = 4, branch: int = 3, directions: int = 8, heights: int = 9,
-               extra_normals: np.ndarray | None = None, free_fraction: float = 0.01,
+               extra_normals: np.ndarray | None = None, free_fraction: float = 0.002,
                min_fraction: float = 0.004) -> BspSearch:
     """Beam search over planar cut sequences (not in the paper: BSP as in Karasik et al. 2019).
 
@@ -379,7 +379,7 @@ def plane_atoms(grid: BaseGrid, planes: list[Plane], *, min_fraction: float = 0.
 
 # ----------------------------------------------------------------------------- 3. candidates
 
-def bsp_candidates(grid: BaseGrid, search: BspSearch, atom_of: np.ndarray, *, free_fraction: float = 0.01
+def bsp_candidates(grid: BaseGrid, search: BspSearch, atom_of: np.ndarray, *, free_fraction: float = 0.002
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Candidate parts as atom sets: (members (c, A) bool, is_pair (c,) bool).
 
@@ -417,7 +417,7 @@ def bsp_candidates(grid: BaseGrid, search: BspSearch, atom_of: np.ndarray, *, fr
 
 def bsp_covers(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: DirectionGrids, part_cost_mm3: float,
                max_parts: int = 8, time_limit_s: float = 10.0, seed: int = 0, extra_normals=None,
-               free_fraction: float = 0.01, search_options: dict | None = None) -> tuple[list[BspCover], dict]:
+               free_fraction: float = 0.002, search_options: dict | None = None) -> tuple[list[BspCover], dict]:
     """BSP search -> atoms -> candidates -> :func:`.cover.solve_covers` with waste = support + part cost.
 
     Returns the covers (one per part count that has one, fewest parts first) and counts
@@ -463,7 +463,7 @@ def bsp_covers(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: Directio
 
 def bsp_solutions(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: DirectionGrids, part_cost_mm3: float,
                   max_parts: int = 8, time_limit_s: float = 10.0, seed: int = 0, whole_waste: int | None = None,
-                  extra_normals: np.ndarray | None = None, free_fraction: float = 0.01,
+                  extra_normals: np.ndarray | None = None, free_fraction: float = 0.002,
                   search_options: dict | None = None) -> list:
     """The BSP covers as :class:`~.solutions.Solution` alternatives (``source = "bsp_cover"``), 2+ parts.
 
