@@ -87,7 +87,7 @@ def test_bsp_search_is_not_inert_on_the_lamp():
     grid = shape_grid(shape, SAMPLES)
     ups = shape_ups(shape, DIRECTIONS)
     grids = DirectionGrids(grid)
-    search = bsp_search(grid, ups, reach=REACH, grids=grids, part_cost_mm3=20.0)
+    search = bsp_search(grid, ups, reach=REACH, grids=grids, part_cost_mm3=20.0, depth=3, beam=2, branch=2)
     best = list(search.states[0])
     used = sorted({j for i in best for j in search.piece_planes[i]})
     assert len(used) >= 2
@@ -149,3 +149,18 @@ def test_cover_waste_is_support_plus_part_cost():
         assert c.labels.max() + 1 == c.part_count == len(c.ups)
     assert by[1].support_mm3[0] == _whole_support(grid, ups, grids) * cell  # the whole is the 1-part cover
     assert min(c.support_mm3.sum() for c in covers) < 0.1 * by[1].support_mm3[0]
+
+
+def test_extra_planes_join_the_arrangement():
+    """Planes given as input (e.g. block boundaries) cut the atoms too: a plane through the H's crossbar
+    adds atoms, and the covers still partition the samples."""
+    from slicerplug.decompose.bsp import Plane
+
+    grid, ups, grids = _setup("h")
+    base, c0 = bsp_covers(grid, ups, reach=REACH, grids=grids, part_cost_mm3=20.0, max_parts=3, time_limit_s=5.0)
+    mid = float(np.median(grid.samples[:, 0]))
+    covers, c1 = bsp_covers(grid, ups, reach=REACH, grids=grids, part_cost_mm3=20.0, max_parts=3, time_limit_s=5.0,
+                            extra_planes=[Plane(normal=np.array([2.0, 0.0, 0.0]), offset=2.0 * mid)])
+    assert c1["atoms"] > c0["atoms"] and c1["planes"] == c0["planes"] + 1
+    for c in covers:
+        assert c.labels.min() == 0 and c.labels.max() + 1 == c.part_count

@@ -20,11 +20,12 @@ samples, feeding the paper's exact cover (§4.4, :func:`.cover.solve_covers`); i
    fractions of the piece's extent, screened as :mod:`.planarcut` screens cuts (each half along
    ``±normal``), the best few refined at a third of a pitch within one coarse step.
 2. **Atoms** (:func:`plane_atoms`). The planes used by the good states (the final beam and the best
-   state of every round) cut the whole shape; the cells of their arrangement split into connected
+   state of every round), and any planes given as input (``extra_planes``: block boundaries), cut the
+   whole shape; the cells of their arrangement split into connected
    components are the atoms (components below ``min_size`` join the neighbour they touch most).
-3. **Candidates** (:func:`bsp_candidates`): every atom, every piece of a good state and every piece
-   they were split from (the leaves and their merges along the BSP tree) as the atoms holding the
-   majority of its samples, and every pair of adjacent atoms that is nearly support-free along some
+3. **Candidates** (:func:`bsp_candidates`): every atom, every piece the search scored (the leaves of
+   the good states, the pieces they were split from — their merges along the BSP tree — and the
+   children of the splits tried) as the atoms holding the majority of its samples, and every pair of adjacent atoms that is nearly support-free along some
    admissible up-vector.
 4. **Cover** (:func:`bsp_covers`): :func:`.cover.solve_covers` on (candidates × atoms) with
    ``waste = support proxy + part_cost`` (cells): per part count, the least total support plus the
@@ -383,15 +384,13 @@ def bsp_candidates(grid: BaseGrid, search: BspSearch, atom_of: np.ndarray, *, fr
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Candidate parts as atom sets: (members (c, A) bool, is_pair (c,) bool).
 
-    Every atom; every piece of the search (the leaves of the good states and what they were cut from),
-    as the atoms holding most of its samples; every pair of face-adjacent atoms (``is_pair``; kept by
+    Every atom; every piece the search scored (leaves, what they were cut from, children of the splits
+    tried), as the atoms holding most of its samples; every pair of face-adjacent atoms (``is_pair``; kept by
     :func:`bsp_covers` only when nearly support-free). Distinct rows only.
     """
     A = int(atom_of.max()) + 1
     size = np.bincount(atom_of, minlength=A)
     rows = [np.eye(A, dtype=bool)]
-    # the pieces that took part in a good state, and their ancestors: all registered pieces that are
-    # a state's member or were split on the way (the registry holds exactly those)
     onehot = np.zeros((len(atom_of), A), dtype=np.int32)
     onehot[np.arange(len(atom_of)), atom_of] = 1
     share = search.pieces.astype(np.int32) @ onehot  # (p, A) samples of each piece in each atom
@@ -417,14 +416,25 @@ def bsp_candidates(grid: BaseGrid, search: BspSearch, atom_of: np.ndarray, *, fr
 
 def bsp_covers(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: DirectionGrids, part_cost_mm3: float,
                max_parts: int = 8, time_limit_s: float = 10.0, seed: int = 0, extra_normals=None,
-               free_fraction: float = 0.002, search_options: dict | None = None) -> tuple[list[BspCover], dict]:
+               extra_planes=None, free_fraction: float = 0.002,
+               search_options: dict | None = None) -> tuple[list[BspCover], dict]:
     """BSP search -> atoms -> candidates -> :func:`.cover.solve_covers` with waste = support + part cost.
 
+    extra_planes : planes with ``.normal`` / ``.offset`` (``normal . x = offset``, e.g. the block
+        boundaries :class:`~.blocks.Interface`) added to the arrangement that makes the atoms; their
+        normals also join the search's plane directions
     Returns the covers (one per part count that has one, fewest parts first) and counts
     (planes, atoms, candidates, pieces scored, states).
     """
+    extra = [Plane(normal=np.asarray(p.normal, float) / np.linalg.norm(p.normal),
+                   offset=float(p.offset) / float(np.linalg.norm(p.normal))) for p in (extra_planes or [])]
+    if extra:
+        en = np.array([p.normal for p in extra])
+        extra_normals = en if extra_normals is None or not len(extra_normals) else \
+            np.concatenate([np.asarray(extra_normals, float), en])
     search = bsp_search(grid, ups, reach=reach, grids=grids, part_cost_mm3=part_cost_mm3,
                         extra_normals=extra_normals, free_fraction=free_fraction, **(search_options or {}))
+    search.planes = search.planes + extra
     atom_of = plane_atoms(grid, search.planes)
     members, is_pair = bsp_candidates(grid, search, atom_of, free_fraction=free_fraction)
     masks = members[:, atom_of]  # (c, n)
@@ -463,7 +473,7 @@ def bsp_covers(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: Directio
 
 def bsp_solutions(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: DirectionGrids, part_cost_mm3: float,
                   max_parts: int = 8, time_limit_s: float = 10.0, seed: int = 0, whole_waste: int | None = None,
-                  extra_normals: np.ndarray | None = None, free_fraction: float = 0.002,
+                  extra_normals: np.ndarray | None = None, extra_planes=None, free_fraction: float = 0.002,
                   search_options: dict | None = None) -> list:
     """The BSP covers as :class:`~.solutions.Solution` alternatives (``source = "bsp_cover"``), 2+ parts.
 
@@ -478,7 +488,8 @@ def bsp_solutions(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: Direc
     max_parts, time_limit_s, seed : as :func:`.cover.solve_covers` (one CP-SAT solve per part count)
     whole_waste : the whole's eq.-4 deficit in cells (the pipeline's ``whole_waste_cells``); computed
         over ``ups`` when None
-    extra_normals : (e, d) more plane normals for the search (e.g. the block boundaries' normals)
+    extra_normals : (e, d) more plane normals for the search
+    extra_planes : more planes for the atoms (e.g. the block boundaries, :func:`.blocks.interfaces`)
     search_options : :func:`bsp_search` keywords (depth, beam, branch, directions, heights)
 
     Each Solution: ``labels`` (n,) part per sample (the parts are unions of atoms: their interfaces are
@@ -491,7 +502,7 @@ def bsp_solutions(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: Direc
 
     covers, _ = bsp_covers(grid, ups, reach=reach, grids=grids, part_cost_mm3=part_cost_mm3, max_parts=max_parts,
                            time_limit_s=time_limit_s, seed=seed, extra_normals=extra_normals,
-                           free_fraction=free_fraction, search_options=search_options)
+                           extra_planes=extra_planes, free_fraction=free_fraction, search_options=search_options)
     cell = grid.pitch ** grid.dim
     if whole_waste is None:
         allm = np.ones(grid.n, dtype=bool)
