@@ -43,7 +43,7 @@ REAL = ["coat_hook.stl", "broken_stool.stl", "castle.stl", "cow.obj", "angle_blo
 
 def scaled(path: Path) -> trimesh.Trimesh:
     """As ``real_slicer_decides.scaled``: loaded and repaired like an input; under 20 / over 150 mm -> 50 mm."""
-    from slicerplug.shape import shape_from_mesh
+    from slicerplug.input.shape import shape_from_mesh
 
     mesh = shape_from_mesh(trimesh.load(path, force="mesh"), name=path.name).mesh
     ext = float(np.max(mesh.extents))
@@ -62,7 +62,7 @@ def item_mesh(name: str) -> trimesh.Trimesh:
 def cost_labels(mesh, grid, labels, ups, prof):
     """Exact parts of ``labels`` (n,) / ``ups`` (l, 3): (support per part mm³, exported ups, part meshes)."""
     import costmodel
-    from slicerplug.export import export_all
+    from slicerplug.parts.export import export_all
 
     lab = np.full(grid.occ.shape, -1, dtype=np.int64)
     lab[tuple(grid.sample_index.T)] = labels
@@ -78,8 +78,8 @@ def run_item(name: str, args, prof) -> dict:
     from slicerplug.decompose.pipeline import shape_grid, shape_ups
     from slicerplug.decompose.slope import reach_cells
     from slicerplug.decompose.solutions import planar_cuts
-    from slicerplug.grid import DirectionGrids
-    from slicerplug.shape import shape_from_mesh
+    from slicerplug.geometry.grid import DirectionGrids
+    from slicerplug.input.shape import shape_from_mesh
 
     mesh = item_mesh(name)
     shape = shape_from_mesh(mesh, name=name)

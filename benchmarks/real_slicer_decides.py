@@ -82,7 +82,7 @@ def _cutting():
     try:
         from slicerplug.parts.cutting import to_manifold, to_trimesh
     except ImportError:
-        from slicerplug.cutting import to_manifold, to_trimesh
+        from slicerplug.parts.cutting import to_manifold, to_trimesh
     return to_manifold, to_trimesh
 
 
@@ -90,7 +90,7 @@ def _shape_from_mesh():
     try:
         from slicerplug.input.shape import shape_from_mesh
     except ImportError:
-        from slicerplug.shape import shape_from_mesh
+        from slicerplug.input.shape import shape_from_mesh
     return shape_from_mesh
 
 
@@ -110,7 +110,7 @@ def run_verify(out: Path, profile, timeout_s: float) -> dict:
     try:
         from slicerplug.verify.compare import verify_summary
     except ImportError:
-        from slicerplug.verify import verify_summary
+        from slicerplug.verify.compare import verify_summary
     return verify_summary(out / "summary.json", slicer="prusaslicer", profile=profile, jobs=1, timeout_s=timeout_s)
 
 

@@ -10,8 +10,8 @@ from slicerplug.decompose.bsp import bsp_covers, bsp_search, bsp_solutions, plan
 from slicerplug.decompose.partcost import part_costs, support_cells
 from slicerplug.decompose.pipeline import shape_grid, shape_ups
 from slicerplug.decompose.slope import reach_cells, slope_measures
-from slicerplug.grid import DirectionGrids
-from slicerplug.shape import shape_from_mesh
+from slicerplug.geometry.grid import DirectionGrids
+from slicerplug.input.shape import shape_from_mesh
 from slicerplug.testing.paperlike import h_extruded, lamp, table_with_legs
 
 REACH = reach_cells(45.0)

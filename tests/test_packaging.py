@@ -197,3 +197,41 @@ def test_wheel_decomposes_and_estimates_outside_the_checkout(wheel_venv):
     res = _run(venv, work, "estimate", "mushroom.stl", "--profile", "prusa-mk4-pla", "--json")
     assert res.returncode == 0, res.stderr
     assert '"support' in res.stdout
+
+
+def test_every_first_party_import_resolves():
+    """Imports inside functions are not run by importing a module: after a move, one can point nowhere.
+    Every ``from slicerplug... import name`` / ``costmodel`` import of the package, its tests and the
+    benchmarks must name a module that exists and a name it has."""
+    import importlib
+    import importlib.util
+
+    bad = []
+    files = [*(ROOT / "slicerplug").rglob("*.py"), *(ROOT / "costmodel").rglob("*.py"),
+             *(ROOT / "tests").glob("*.py"), *(ROOT / "benchmarks").glob("*.py")]
+    for path in files:
+        if path.name == "SlicerplugCost.py":  # runs inside Cura, imports Cura's modules
+            continue
+        mod = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+        mod = mod[: -len(".__init__")] if mod.endswith(".__init__") else mod
+        pkg = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            if node.level:
+                parts = pkg.split(".")[: len(pkg.split(".")) - node.level + 1]
+                name = ".".join(parts + ([node.module] if node.module else []))
+            else:
+                name = node.module or ""
+            if name.split(".")[0] not in ("slicerplug", "costmodel"):
+                continue
+            try:
+                module = importlib.import_module(name)
+            except ImportError as exc:
+                bad.append(f"{path.relative_to(ROOT)}:{node.lineno}: {exc}")
+                continue
+            for alias in node.names:
+                if alias.name != "*" and not hasattr(module, alias.name) \
+                        and importlib.util.find_spec(f"{name}.{alias.name}") is None:
+                    bad.append(f"{path.relative_to(ROOT)}:{node.lineno}: {name} has no {alias.name}")
+    assert not bad, "\n".join(bad)

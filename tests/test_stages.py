@@ -11,14 +11,14 @@ import pytest
 import shapely
 import shapely.affinity as aff
 
-from slicerplug import synthetic
+from slicerplug.testing import synthetic
 from slicerplug.decompose import pipeline as pl
 from slicerplug.decompose.candidates import block_profiles, block_up_vectors, part_pyramidality
 from slicerplug.decompose.pipeline import Params, decompose
 from slicerplug.decompose.voting import effective_bases, form_cells, sharpen
 from slicerplug.progress import Silent
-from slicerplug.shape import shape_from_mesh, shape_from_polygon
-from slicerplug.summary import part_polygons
+from slicerplug.input.shape import shape_from_mesh, shape_from_polygon
+from slicerplug.result.summary import part_polygons
 
 
 def _votes(shape, n):

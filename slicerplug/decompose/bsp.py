@@ -42,7 +42,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ..grid import BaseGrid, DirectionGrids
+from ..geometry.grid import BaseGrid, DirectionGrids
 from .cover import solve_covers
 from .partcost import part_costs, support_cells
 from .pyramidality import raster_measures
@@ -483,7 +483,7 @@ def bsp_solutions(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: Direc
 
     grid : the samples (:func:`.pipeline.shape_grid`); ups : (2m, d) §4.1 up-vectors (:func:`.pipeline.shape_ups`)
     reach : :func:`.slope.reach_cells` of the profile's printable slope
-    grids : the pipeline's :class:`~slicerplug.grid.DirectionGrids` (rotated rasters are shared)
+    grids : the pipeline's :class:`~slicerplug.geometry.grid.DirectionGrids` (rotated rasters are shared)
     part_cost_mm3 : price of one more part in mm³ of support (``--part-cost``)
     max_parts, time_limit_s, seed : as :func:`.cover.solve_covers` (one CP-SAT solve per part count)
     whole_waste : the whole's eq.-4 deficit in cells (the pipeline's ``whole_waste_cells``); computed

@@ -17,7 +17,7 @@ so surfaces steeper than the profile's printable slope need none. The cover then
 rank agreement (Spearman) with :func:`costmodel.estimate` on the parts' exact geometry (RESULTS.md).
 
 Vectorised: per up-vector, every mask that lists it is rasterised in one batch on the up-vector's rotated
-raster (:class:`~slicerplug.grid.DirectionGrid`, cropped to the batch's bounding box) and measured by
+raster (:class:`~slicerplug.geometry.grid.DirectionGrid`, cropped to the batch's bounding box) and measured by
 :func:`.slope.slope_deficit_batch` at once — no Python loop over voxels or parts.
 """
 from __future__ import annotations
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..grid import BaseGrid, DirectionGrids
+from ..geometry.grid import BaseGrid, DirectionGrids
 from .slope import slope_deficit_batch
 
 __all__ = ["PartCosts", "part_costs", "support_cells"]

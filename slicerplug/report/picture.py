@@ -82,7 +82,7 @@ def parts_from_labels(labels: np.ndarray, origin: np.ndarray, pitch: float, ups:
     pitch : voxel size; ups : (k, 3) each part's up-vector (input frame). Each part is the boundary of
     its voxels (outward quads), its print frame the rotation of ``up`` to +z, lowest point on z = 0.
     """
-    from ..placement import rotation_to_z
+    from ..parts.placement import rotation_to_z
 
     labels = np.asarray(labels)
     if labels.ndim != 3:
