@@ -68,7 +68,8 @@ def cost_labels(mesh, grid, labels, ups, prof):
     lab[tuple(grid.sample_index.T)] = labels
     res = export_all(mesh, lab, grid.origin, grid.pitch, np.asarray(ups, float), None, connectors="none", plate=False)
     sup = [float(costmodel.estimate(p.mesh, prof, up=(0.0, 0.0, 1.0)).support_volume_mm3) for p in res.parts]
-    return sup, [np.asarray(p.up, float) for p in res.parts], [p.index for p in res.parts]
+    bodies = int(sum(len(p.mesh.split(only_watertight=False)) for p in res.parts))
+    return sup, [np.asarray(p.up, float) for p in res.parts], [p.index for p in res.parts], bodies
 
 
 def run_item(name: str, args, prof) -> dict:
@@ -97,21 +98,21 @@ def run_item(name: str, args, prof) -> dict:
                                    grids=grids)[0, 0]) * cell
 
     def evaluate(labels, part_ups, kind):
-        sup, eups, idx = cost_labels(mesh, grid, labels, part_ups, prof)
+        sup, eups, idx, bodies = cost_labels(mesh, grid, labels, part_ups, prof)
         for s, u, i in zip(sup, eups, idx):
             out["calib"].append({"kind": kind, "proxy": proxy(labels == i, u), "real": s,
                                  "alt": [proxy(labels == i, u, k) for k in REACH_SCALES]})
         total = float(sum(sup))
-        return total, (1.0 - total / w_sup) if w_sup > 0 else 0.0
+        return total, (1.0 - total / w_sup) if w_sup > 0 else 0.0, bodies
 
     t = time.perf_counter()
     cuts = planar_cuts(grid, ups, 4, reach, grids)
     out["cut_s"] = time.perf_counter() - t
     best_cut = None
     for c in cuts:
-        total, saving = evaluate(c.above.astype(np.int64), c.ups, "cut")
+        total, saving, bodies = evaluate(c.above.astype(np.int64), c.ups, "cut")
         if best_cut is None or total < best_cut["support_mm3"]:
-            best_cut = {"support_mm3": total, "saving": saving, "parts": 2}
+            best_cut = {"support_mm3": total, "saving": saving, "parts": 2, "bodies": bodies}
     out["cut"] = best_cut
     t = time.perf_counter()
     sols = bsp_solutions(grid, ups, reach=reach, grids=grids, part_cost_mm3=args.part_cost, max_parts=8,
@@ -119,8 +120,8 @@ def run_item(name: str, args, prof) -> dict:
     out["bsp_s"] = time.perf_counter() - t
     covers = []
     for s in sols:
-        total, saving = evaluate(s.labels, np.array([p.up for p in s.parts]), "bsp")
-        covers.append({"parts": s.part_count, "support_mm3": total, "saving": saving,
+        total, saving, bodies = evaluate(s.labels, np.array([p.up for p in s.parts]), "bsp")
+        covers.append({"parts": s.part_count, "bodies": bodies, "support_mm3": total, "saving": saving,
                        "proxy_mm3": float(sum(proxy(p.mask, p.up) for p in s.parts))})
     out["bsp"] = covers
     # the whole along the first 8 axes, both signs: proxy vs estimate
@@ -152,17 +153,17 @@ def spearman(calib: list, alt: int | None = None) -> float:
 
 
 def table(results: list) -> str:
-    rows = ["| item | samples | whole mm³ | one cut: support, saving | BSP best: parts, support, saving | "
-            "BSP pick (fewest within 5 pts): parts, saving | cut s | BSP s | Spearman proxy/real (parts; whole × 16 ups) |",
+    rows = ["| item | samples | whole mm³ | one cut: bodies, support, saving | BSP best: parts (bodies), support, saving | "
+            "BSP pick (fewest within 5 pts): parts (bodies), saving | cut s | BSP s | Spearman proxy/real (parts; whole × 16 ups) |",
             "|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         best, few = pick(r["bsp"])
         c = r["cut"]
         parts = [x for x in r["calib"] if x["kind"] != "whole_up"]
         ups_ = [x for x in r["calib"] if x["kind"] == "whole_up"]
-        cut_s = f"{c['support_mm3']:.0f}, {100 * c['saving']:.0f} %" if c else "–"
-        b_s = f"{best['parts']}, {best['support_mm3']:.0f}, {100 * best['saving']:.0f} %" if best else "none"
-        f_s = f"{few['parts']}, {100 * few['saving']:.0f} %" if few else "none"
+        cut_s = f"{c['bodies']}, {c['support_mm3']:.0f}, {100 * c['saving']:.0f} %" if c else "–"
+        b_s = f"{best['parts']} ({best['bodies']}), {best['support_mm3']:.0f}, {100 * best['saving']:.0f} %" if best else "none"
+        f_s = f"{few['parts']} ({few['bodies']}), {100 * few['saving']:.0f} %" if few else "none"
         rows.append(f"| {r['item']} | {r['samples']} | {r['whole_mm3']:.0f} | {cut_s} | {b_s} | {f_s} | "
                     f"{r['cut_s']:.1f} | {r['bsp_s']:.1f} | {spearman(parts):.2f}; {spearman(ups_):.2f} |")
     allp = [x for r in results for x in r["calib"] if x["kind"] != "whole_up"]
