@@ -314,6 +314,8 @@ def bsp_search(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: Directio
             side = np.where(mask, (grid.samples @ normals[qi] > off).astype(np.int64), -1)
             comp = _components(side, pairs, min_size=min_size)
             kids = [comp == c for c in range(int(comp.max()) + 1)]
+            if len(kids) < 2:  # both halves' slivers merged back: no split
+                continue
             pl = tuple(sorted(set(reg.planes[pid]) | {j}))
             out.append((reg.add(kids, [pl] * len(kids), plane_list), j))
         reg.splits[pid] = out
