@@ -32,6 +32,7 @@ from .positions import ffill, rebuild_positions
 from .tally import Tally, line_ffill, markers_before
 from .planner import Blocks, Junction, Planner
 from ..profiles.schema import PrinterProfile
+from ..jsonsafe import json_safe
 
 _K = lex.command_key
 G0, G1, G2, G3, G4, G28, G92 = (_K("G", n) for n in (0, 1, 2, 3, 4, 28, 92))
@@ -81,7 +82,7 @@ class GcodeCost:
 
     def to_dict(self) -> dict:
         """A JSON-ready dict (no NaN: a time that was not estimated is ``None``)."""
-        return _json_safe({
+        return json_safe({
             "schema": "slicerplug.gcode_cost/1",
             "source": self.source,
             "slicer": self.slicer, "flavor": self.flavor, "junction": self.junction,
@@ -101,16 +102,6 @@ class GcodeCost:
             "lines": self.lines, "moves": self.moves,
             "warnings": list(self.warnings),
         })
-
-
-def _json_safe(x):
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 class _Evaluator:

@@ -64,15 +64,11 @@ def run(args) -> int:
     finally:
         rep.close()
     if args.json:
-        json.dump(cost.to_dict(), sys.stdout, indent=1, allow_nan=False, default=_json_default)
+        json.dump(cost.to_dict(), sys.stdout, indent=1, allow_nan=False)
         sys.stdout.write("\n")
         return 0
     _print_table(cost, layers=args.layers)
     return 0
-
-
-def _json_default(x):
-    return None
 
 
 def _print_table(cost, *, layers: bool) -> None:

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
-import math
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from costmodel.jsonsafe import json_safe
 
 from ..errors import InputError
 from ..progress import Reporter, Silent
@@ -35,26 +36,6 @@ class ReportData:
 def _saving(whole: float, parts: float) -> float | None:
     """1 - parts / whole; None when the whole is 0 (nothing to save)."""
     return None if whole <= 0 else 1.0 - parts / whole
-
-
-def _clean(obj, depth: int = 0):
-    """A JSON-safe copy of ``obj`` (NaN/inf -> None, numpy -> Python, depth-limited)."""
-    if depth > 12:
-        return None
-    if isinstance(obj, dict):
-        return {str(k): _clean(v, depth + 1) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v, depth + 1) for v in obj]
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        x = float(obj)
-        return x if math.isfinite(x) else None
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist(), depth + 1)
-    if obj is None or isinstance(obj, (bool, int, str)):
-        return obj
-    return str(obj)
 
 
 def find_model(summary: dict, summary_path: Path, model: str | Path | None) -> Path:
@@ -85,7 +66,7 @@ def read_verify(folder: Path) -> dict | None:
         doc = json.loads(p.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    return _clean(doc) if isinstance(doc, dict) else None
+    return json_safe(doc) if isinstance(doc, dict) else None
 
 
 def _decompositions(summary: dict) -> list[dict]:
@@ -158,7 +139,7 @@ def _gcode_block(whole_path, part_paths, profile, progress: Reporter) -> dict:
         layers = d.pop("layers", None) or []
         d["layer_z_mm"] = [row.get("z_mm") for row in layers]
         d["layer_support_filament_mm"] = [row.get("support_filament_mm", 0.0) for row in layers]
-        return _clean(d)
+        return json_safe(d)
 
     block: dict = {"whole": one(whole_path) if whole_path else None,
                    "parts": [one(p) for p in part_paths]}
@@ -218,7 +199,7 @@ def _collect_impl(summary, spath, profile_specs, model, gcode, gcode_parts, n_de
         progress.stage(f"whole model, best orientation ({name})")
         c = estimate(mesh, prof)
         whole_costs[name] = c
-        whole[name] = _clean(c.to_dict(layers=True))
+        whole[name] = json_safe(c.to_dict(layers=True))
     for di, dec in enumerate(decs):
         progress.stage(f"decomposition {di + 1}/{len(decs)}: {dec['part_count']} parts ({dec['source']})")
         parts, frames = _part_meshes(dec, folder, mesh, labels_path, profiles[0])
@@ -232,7 +213,7 @@ def _collect_impl(summary, spath, profile_specs, model, gcode, gcode_parts, n_de
                 picture = None
         if picture is not None:
             images[f"dec_{di}"] = picture
-        dec["parts"] = [_clean({k: p.get(k) for k in ("id", "up", "pyramidality", "size", "file", "volume_mm3")
+        dec["parts"] = [json_safe({k: p.get(k) for k in ("id", "up", "pyramidality", "size", "file", "volume_mm3")
                                 if k in p}) for p in dec["parts"]]
         dec["missing_parts"] = [p["id"] for p, m in zip(dec["parts"], parts) if m is None]
         dec["costs"] = {}
@@ -245,9 +226,9 @@ def _collect_impl(summary, spath, profile_specs, model, gcode, gcode_parts, n_de
             w = whole_costs[name]
             z, sup = _sum_layers(pcs)
             dec["costs"][name] = {
-                "parts": [_clean({k: getattr(c, k) for k in PART_COST_KEYS}) for c in pcs],
-                "totals": _clean(totals),
-                "saving": _clean({k: _saving(getattr(w, k), totals[k]) for k in (
+                "parts": [json_safe({k: getattr(c, k) for k in PART_COST_KEYS}) for c in pcs],
+                "totals": json_safe(totals),
+                "saving": json_safe({k: _saving(getattr(w, k), totals[k]) for k in (
                     "support_volume_mm3", "filament_mm", "mass_g", "cost", "time_s")}),
                 "layer_z_mm": z, "layer_support_volume_mm3": sup}
         if thumbnails:
@@ -272,7 +253,7 @@ def _collect_impl(summary, spath, profile_specs, model, gcode, gcode_parts, n_de
         "profiles": names,
         "ranked_by": f"cost-model support saving ({main})",
         "whole": whole,
-        "pipeline": _clean({k: summary.get(k) for k in ("part_count", "estimated_saving", "pd_score", "method",
+        "pipeline": json_safe({k: summary.get(k) for k in ("part_count", "estimated_saving", "pd_score", "method",
                                                          "status", "pym_threshold", "whole", "params")}),
         "decompositions": decs,
         "gcode": None,
