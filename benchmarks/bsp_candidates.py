@@ -173,6 +173,10 @@ def table(results: list) -> str:
                 f"whole along 16 ups {spearman(allu):.2f} (n = {len(allu)}); with the reach x "
                 + ", x ".join(f"{k}: parts {spearman(allp, i):.2f}, ups {spearman(allu, i):.2f}"
                               for i, k in enumerate(REACH_SCALES)))
+    rows.append("")
+    rows.append("Per item, the whole along 16 ups, Spearman at reach x 1 / " + " / ".join(f"x {k}" for k in REACH_SCALES)
+                + ": " + "; ".join(f"{r['item']} " + " / ".join(f"{spearman(u, a):.2f}" for a in (None, *range(len(REACH_SCALES))))
+                                    for r in results for u in [[x for x in r["calib"] if x["kind"] == "whole_up"]]))
     return "\n".join(rows)
 
 
