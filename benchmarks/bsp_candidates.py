@@ -66,7 +66,8 @@ def cost_labels(mesh, grid, labels, ups, prof):
 
     lab = np.full(grid.occ.shape, -1, dtype=np.int64)
     lab[tuple(grid.sample_index.T)] = labels
-    res = export_all(mesh, lab, grid.origin, grid.pitch, np.asarray(ups, float), None, connectors="none", plate=False)
+    res = export_all(mesh, lab, grid.origin, grid.pitch, np.asarray(ups, float), None, connectors="none",
+                     plate=False)
     sup = [float(costmodel.estimate(p.mesh, prof, up=(0.0, 0.0, 1.0)).support_volume_mm3) for p in res.parts]
     bodies = int(sum(len(p.mesh.split(only_watertight=False)) for p in res.parts))
     return sup, [np.asarray(p.up, float) for p in res.parts], [p.index for p in res.parts], bodies
@@ -127,7 +128,8 @@ def run_item(name: str, args, prof) -> dict:
     # the whole along the first 8 axes, both signs: proxy vs estimate
     allm = np.ones(grid.n, dtype=bool)
     for u in ups[:16]:
-        out["calib"].append({"kind": "whole_up", "proxy": proxy(allm, u), "alt": [proxy(allm, u, k) for k in REACH_SCALES],
+        out["calib"].append({"kind": "whole_up", "proxy": proxy(allm, u),
+                             "alt": [proxy(allm, u, k) for k in REACH_SCALES],
                              "real": float(costmodel.estimate(mesh, prof, up=tuple(u)).support_volume_mm3)})
     return out
 
@@ -153,8 +155,9 @@ def spearman(calib: list, alt: int | None = None) -> float:
 
 
 def table(results: list) -> str:
-    rows = ["| item | samples | whole mm³ | one cut: bodies, support, saving | BSP best: parts (bodies), support, saving | "
-            "BSP pick (fewest within 5 pts): parts (bodies), saving | cut s | BSP s | Spearman proxy/real (parts; whole × 16 ups) |",
+    rows = ["| item | samples | whole mm³ | one cut: bodies, support, saving | "
+            "BSP best: parts (bodies), support, saving | BSP pick (fewest within 5 pts): parts (bodies), saving | "
+            "cut s | BSP s | Spearman proxy/real (parts; whole × 16 ups) |",
             "|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         best, few = pick(r["bsp"])
@@ -162,7 +165,8 @@ def table(results: list) -> str:
         parts = [x for x in r["calib"] if x["kind"] != "whole_up"]
         ups_ = [x for x in r["calib"] if x["kind"] == "whole_up"]
         cut_s = f"{c['bodies']}, {c['support_mm3']:.0f}, {100 * c['saving']:.0f} %" if c else "–"
-        b_s = f"{best['parts']} ({best['bodies']}), {best['support_mm3']:.0f}, {100 * best['saving']:.0f} %" if best else "none"
+        b_s = (f"{best['parts']} ({best['bodies']}), {best['support_mm3']:.0f}, {100 * best['saving']:.0f} %"
+               if best else "none")
         f_s = f"{few['parts']} ({few['bodies']}), {100 * few['saving']:.0f} %" if few else "none"
         rows.append(f"| {r['item']} | {r['samples']} | {r['whole_mm3']:.0f} | {cut_s} | {b_s} | {f_s} | "
                     f"{r['cut_s']:.1f} | {r['bsp_s']:.1f} | {spearman(parts):.2f}; {spearman(ups_):.2f} |")
@@ -174,9 +178,12 @@ def table(results: list) -> str:
                 + ", x ".join(f"{k}: parts {spearman(allp, i):.2f}, ups {spearman(allu, i):.2f}"
                               for i, k in enumerate(REACH_SCALES)))
     rows.append("")
-    rows.append("Per item, the whole along 16 ups, Spearman at reach x 1 / " + " / ".join(f"x {k}" for k in REACH_SCALES)
-                + ": " + "; ".join(f"{r['item']} " + " / ".join(f"{spearman(u, a):.2f}" for a in (None, *range(len(REACH_SCALES))))
-                                    for r in results for u in [[x for x in r["calib"] if x["kind"] == "whole_up"]]))
+    per = []
+    for r in results:
+        u = [x for x in r["calib"] if x["kind"] == "whole_up"]
+        per.append(f"{r['item']} " + " / ".join(f"{spearman(u, a):.2f}" for a in (None, *range(len(REACH_SCALES)))))
+    rows.append("Per item, the whole along 16 ups, Spearman at reach x 1 / "
+                + " / ".join(f"x {k}" for k in REACH_SCALES) + ": " + "; ".join(per))
     return "\n".join(rows)
 
 

@@ -25,8 +25,8 @@ samples, feeding the paper's exact cover (§4.4, :func:`.cover.solve_covers`); i
    components are the atoms (components below ``min_size`` join the neighbour they touch most).
 3. **Candidates** (:func:`bsp_candidates`): every atom, every piece the search scored (the leaves of
    the good states, the pieces they were split from — their merges along the BSP tree — and the
-   children of the splits tried) as the atoms holding the majority of its samples, and every pair of adjacent atoms that is nearly support-free along some
-   admissible up-vector.
+   children of the splits tried) as the atoms holding the majority of its samples, and every pair of
+   adjacent atoms that is nearly support-free along some admissible up-vector.
 4. **Cover** (:func:`bsp_covers`): :func:`.cover.solve_covers` on (candidates × atoms) with
    ``waste = support proxy + part_cost`` (cells): per part count, the least total support plus the
    per-part cost.
@@ -382,8 +382,7 @@ def plane_atoms(grid: BaseGrid, planes: list[Plane], *, min_fraction: float = 0.
 
 # ----------------------------------------------------------------------------- 3. candidates
 
-def bsp_candidates(grid: BaseGrid, search: BspSearch, atom_of: np.ndarray, *, free_fraction: float = 0.002
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def bsp_candidates(grid: BaseGrid, search: BspSearch, atom_of: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Candidate parts as atom sets: (members (c, A) bool, is_pair (c,) bool).
 
     Every atom; every piece the search scored (leaves, what they were cut from, children of the splits
@@ -438,7 +437,7 @@ def bsp_covers(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: Directio
                         extra_normals=extra_normals, free_fraction=free_fraction, **(search_options or {}))
     search.planes = search.planes + extra
     atom_of = plane_atoms(grid, search.planes)
-    members, is_pair = bsp_candidates(grid, search, atom_of, free_fraction=free_fraction)
+    members, is_pair = bsp_candidates(grid, search, atom_of)
     masks = members[:, atom_of]  # (c, n)
     # admissible up-vectors: the search's scoring set and ± the normals of the planes a part touches
     axes = ups[0::2][:(search_options or {}).get("directions", 8)]
