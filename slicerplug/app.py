@@ -79,6 +79,11 @@ def add_pipeline_options(parser: argparse.ArgumentParser, *, exporting: bool = T
     g.add_argument("--seed", type=int, default=d.seed)
     g.add_argument("--planar-cuts", type=int, default=d.planar_cuts,
                    help=f"try the N best single planar cuts as alternatives (default {d.planar_cuts}; 0: the paper's covers only)")
+    g.add_argument("--bsp", action="store_true",
+                   help="3D: also cover with the atoms of a recursive planar-cut search (not in the paper; "
+                        "finds 3+ part answers where one cut is not enough; seconds to tens of seconds more)")
+    g.add_argument("--part-cost", type=float, default=d.part_cost_mm3, metavar="MM3",
+                   help=f"--bsp: what one more part is worth, in mm³ of support (default {d.part_cost_mm3:g})")
     g.add_argument("--strict-pyramidal", action="store_true",
                    help="3D: only the paper's strict pyramidality (default: also covers whose parts' overhangs "
                         "stay within the profile's printable slope)")
@@ -94,7 +99,8 @@ def options_from_args(args: argparse.Namespace, *, profile=None, **overrides) ->
     """:class:`Options` from the arguments :func:`add_pipeline_options` added (``overrides`` win)."""
     params = Params(samples=args.samples, directions=args.directions, threshold=args.threshold,
                     max_parts=args.max_parts, method=args.method, overlap=args.overlap,
-                    time_limit_s=args.time_limit, seed=args.seed, planar_cuts=args.planar_cuts)
+                    time_limit_s=args.time_limit, seed=args.seed, planar_cuts=args.planar_cuts, bsp=args.bsp,
+                    part_cost_mm3=args.part_cost)
     rank = None if str(args.rank).lower() == "none" else args.rank
     kw = dict(params=params, rank=rank, strict_pyramidal=args.strict_pyramidal, profile=profile,
               connectors=args.connectors, export=not getattr(args, "no_export", False))

@@ -62,6 +62,10 @@ class Params:
     # without support; their covers are added as alternatives. None: the paper's strict pyramidality only
     slope_deg: float | None = None
     planar_cuts: int = 4  # the best single planar cuts added as alternatives (0: none; see solutions.planar_cuts)
+    # not in the paper: covers over the atoms of a recursive planar-cut search (bsp.bsp_solutions), under
+    # "least support + part_cost_mm3 per part"; 3D, opt-in (seconds to tens of seconds per model)
+    bsp: bool = False
+    part_cost_mm3: float = 50.0
 
     def __post_init__(self):
         if self.samples is not None and self.samples < 200:
@@ -78,6 +82,8 @@ class Params:
             raise ValueError(f"slope must be in (0, 90) degrees from the horizontal, got {self.slope_deg}")
         if not 0 <= self.planar_cuts <= 16:
             raise ValueError(f"planar-cuts must be in 0..16, got {self.planar_cuts}")
+        if not 0.0 <= self.part_cost_mm3 < 1e9:
+            raise ValueError(f"part-cost must be >= 0 mm³, got {self.part_cost_mm3}")
         object.__setattr__(self, "method", Method.parse(self.method, what="method"))
 
 
@@ -289,6 +295,13 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
     if params.planar_cuts:
         solutions.extend(cut_solution(grid, c, whole_waste=whole_waste_cells, cell_vol=cell_vol, grids=grids)
                          for c in planar_cuts(grid, ups, params.planar_cuts, reach, grids))
+    if params.bsp and grid.dim == 3:
+        from .bsp import bsp_solutions
+
+        bsp_reach = reach if reach is not None else reach_cells(45.0)  # strict mode: a common printable slope
+        solutions.extend(bsp_solutions(grid, ups, reach=bsp_reach, grids=grids, part_cost_mm3=params.part_cost_mm3,
+                                       max_parts=params.max_parts, time_limit_s=params.time_limit_s, seed=params.seed,
+                                       whole_waste=whole_waste_cells))
     if not any(s.part_count == 1 for s in solutions):
         # printing it whole is always an option (the cost model's ranking needs it as the reference)
         solutions.append(whole_solution(grid, ups, wpym, whole_waste_cells, cell_vol))

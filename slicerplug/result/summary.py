@@ -181,7 +181,7 @@ def result_from_decomposition(decomp: Decomposition, *, params, polygons: dict[i
         params={"samples": decomp.counts.get("samples"), "directions": decomp.counts.get("directions"),
                 "threshold": params.threshold, "max_parts": params.max_parts, "seed": params.seed,
                 "slope_deg": params.slope_deg, "planar_cuts": params.planar_cuts,
-                "time_limit_s": params.time_limit_s},
+                "time_limit_s": params.time_limit_s, "bsp": params.bsp, "part_cost_mm3": params.part_cost_mm3},
         notes=list(getattr(decomp.shape, "notes", [])), timing_s=decomp.timing_s,
         origin=np.asarray(decomp.grid.origin, dtype=np.float64) if dim == 3 else None,
         pitch=float(decomp.grid.pitch) if dim == 3 else None)

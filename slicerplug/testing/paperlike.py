@@ -20,26 +20,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import trimesh
 
-try:  # the layout branch's one manifold3d adapter
-    from ..geometry.manifold import CrossSection, Manifold, arrays, union
-except ImportError:  # before slicerplug/geometry/ exists in this tree: the same calls, directly
-    from manifold3d import CrossSection, Manifold, OpType
-
-    def arrays(man):
-        m64 = man.to_mesh64()
-        verts = np.asarray(m64.vert_properties, dtype=np.float64)[:, :3]
-        return np.ascontiguousarray(verts), np.asarray(m64.tri_verts, dtype=np.int64).reshape(-1, 3)
-
-    def union(manifolds, *, step: str = "a union"):
-        if len(manifolds) == 1:
-            return manifolds[0]
-        out = Manifold.batch_boolean(list(manifolds), OpType.Add)
-        if getattr(out.status(), "name", str(out.status())) != "NoError":
-            raise RuntimeError(f"manifold3d failed in {step}: {out.status()}")
-        return out
+from ..geometry.manifold import CrossSection, Manifold, arrays, union
 
 __all__ = ["ANALYTIC", "MODELS", "figure_with_arms", "genus3", "h_extruded", "helix", "lamp", "table_with_legs"]
 
