@@ -112,7 +112,10 @@ def run_graph_edges(occ: np.ndarray, cell_run: np.ndarray) -> np.ndarray:
         both = occ[tuple(lo)] & occ[tuple(hi)]
         edges.append(np.stack([cell_run[tuple(lo)][both], cell_run[tuple(hi)][both]], axis=1))
     e = np.concatenate(edges) if edges else np.zeros((0, 2), dtype=np.int32)
-    return np.unique(e, axis=0)
+    # unique rows via one int64 key (same rows, same lexicographic order as np.unique(axis=0), ~10x faster)
+    nr = int(cell_run.max()) + 1 if cell_run.size else 1
+    key = np.unique(e[:, 0].astype(np.int64) * nr + e[:, 1])
+    return np.stack([key // nr, key % nr], axis=1).astype(e.dtype)
 
 
 def direction_bases(dgrid: DirectionGrid, *, min_region: float = 0.005, seed: int = 0) -> DirectionBases:

@@ -1,9 +1,14 @@
 """Params -> stages -> Decomposition: the only module that wires the paper's stages together.
 
 samples (grid) -> base directions (§4.1) -> capacity and votes per direction (§4.1) -> sharpening
-and cells (§4.1) -> affinity spectrum, k range (§4.2) -> for each k: blocks, refinement (§4.2) ->
-candidate parts (§4.3) -> CP-SAT covers per part count with y* lowered from 0.95 (§4.4) -> the best
-cover per part count over all k, ranked by pd_score (eq. 6).
+and cells (§4.1, :func:`.voting.sharpen`: 4 directions kept, bases with >= 10 % of the votes) ->
+affinity spectrum, k range (§4.2) -> for each k: blocks, refinement (§4.2), each block's candidate
+up-vectors (§4.3, :func:`.candidates.block_up_vectors`: the up-vectors along which one kept base's
+maximal pyramidal part holds >= 60 % of the block) -> candidate parts grown over blocks that share an
+up-vector (§4.3; the connected subsets this removes are ``counts["subsets_pruned_by_ups"]``) -> CP-SAT
+covers per part count with y* lowered from 0.95 (§4.4); with ``overlap`` also the overlapping covers,
+their shared blocks given to one part each (:mod:`.overlap`) -> the best cover per part count over all
+k (with ``overlap``: the better of the exact and the overlapping one), ranked by pd_score (eq. 6).
 """
 from __future__ import annotations
 
