@@ -64,7 +64,8 @@ def run(args) -> int:
     finally:
         rep.close()
     if args.json:
-        json.dump(cost.to_dict(), sys.stdout, indent=1, allow_nan=False)
+        # no indent: json's C encoder (indented output goes through the pure-Python one, ~0.3 s on 100 MB runs)
+        sys.stdout.write(json.dumps(cost.to_dict(), allow_nan=False))
         sys.stdout.write("\n")
         return 0
     _print_table(cost, layers=args.layers)
