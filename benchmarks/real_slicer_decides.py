@@ -103,7 +103,9 @@ def run_decompose(model: Path, out: Path) -> tuple[dict, str]:
 
         # what `slicerplug decompose` passes before slicerplug/app.py exists
         return decompose_file(model, out, rank="saving_per_part", connectors="pins", picture=True), "api.decompose_file"
-    return decompose_model(model, out, Options()), "app.decompose_model"
+    res = decompose_model(model, out, Options())
+    # a Result (to_summary() is the summary.json written) since the application core; a dict before
+    return (res.to_summary() if hasattr(res, "to_summary") else res), "app.decompose_model"
 
 
 def run_verify(out: Path, profile, timeout_s: float) -> dict:
