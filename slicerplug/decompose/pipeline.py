@@ -39,6 +39,9 @@ if TYPE_CHECKING:  # the shape module imports nothing from here; avoid a hard im
     from ..input.shape import Shape
 
 
+SLOPE_MAX_BLOCKS = 12  # the slope-aware covers (up to 4 parts) are tried on block sets up to this size
+
+
 class Method(Choice):
     EXACT = "exact"
     GREEDY = "greedy"
@@ -264,12 +267,18 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         # the cluster counts that gave the strict covers (the others gave nothing worth keeping)
         # the point is fewer parts: up to 4 (the strict covers have the rest), and a short CP-SAT time
         # limit — with many alike slope-aware parts, proving that a part count has no cover is slow
+        # limit — with many alike slope-aware parts, proving that a part count has no cover is slow; a
+        # block set of more than SLOPE_MAX_BLOCKS blocks is not tried (a <= 4-part cover of it would need
+        # candidates spanning many blocks; on a spool of 26-30 NCut blocks each threshold cost ~4 s of
+        # proofs that none exists, ~70 s in all, for no alternative)
         sparams = replace(params, time_limit_s=min(params.time_limit_s, 1.0),
                           max_parts=min(params.max_parts, max(found), 4))
         for labels, cands, k in {id(f[1]): (f[1], f[2], f[3]) for f in found.values()}.values():
+            if cands.members.shape[1] > SLOPE_MAX_BLOCKS:
+                continue
             scands = _slope_candidates(cands, *candidate_slope_pym(dgrids, labels, cands.members, cands.pym_all,
                                                                    reach=reach))
-            covers, y = _covers_with_threshold(scands, sparams, whole_pym)
+            covers, y = _covers_with_threshold(scands, sparams, whole_pym, beyond_cap=False)
             _keep_least_waste(found_slope, covers, scands, y, labels, k)
     lap("candidates_covers")
 
@@ -335,8 +344,14 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
                          slope_deg=params.slope_deg)
 
 
-def _covers_with_threshold(cands, params: Params, whole_pym: float, *, mode: CoverMode = CoverMode.EXACT):
-    """§5: y* from 0.95 down by 0.05 until a cover exists (or a fixed ``--threshold``)."""
+def _covers_with_threshold(cands, params: Params, whole_pym: float, *, mode: CoverMode = CoverMode.EXACT,
+                           beyond_cap: bool = True):
+    """§5: y* from 0.95 down by 0.05 until a cover exists (or a fixed ``--threshold``).
+
+    beyond_cap : when no cover within ``max_parts`` exists even at the last threshold, take the
+        least-parts cover beyond the cap (the paper's covers must answer; the slope-aware covers, whose
+        only point is fewer parts, need not)
+    """
     if params.threshold is not None:
         thresholds = [params.threshold]
     else:
@@ -351,7 +366,7 @@ def _covers_with_threshold(cands, params: Params, whole_pym: float, *, mode: Cov
         idx = np.flatnonzero(ok)
         covers = solve_covers(cands.members[idx], cands.waste[idx], max_parts=params.max_parts,
                               mode=mode, time_limit_s=params.time_limit_s, seed=params.seed)
-        if not covers and last:
+        if not covers and last and beyond_cap:
             # more blocks than --max-parts and no merge passes: the least-parts cover beyond the cap
             B = cands.members.shape[1]
             covers = solve_covers(cands.members[idx], cands.waste[idx], max_parts=B, mode=mode,
