@@ -18,8 +18,8 @@ An item is judged when its whole needs >= 5 mm³ of support in PrusaSlicer in it
   best, the untouched half cut face down or along its proxy-best axis (both sliced, the lesser kept).
   Per half the ``--pair-second`` best second cuts by the proxy; of those pairs the ``--pair-sliced`` with the
   least (measured untouched half + proxy of the two new parts) are sliced; the least measured support wins.
-- **ours**: ``slicerplug.app.decompose_model(model, out, Options())`` (the defaults of ``slicerplug decompose``;
-  before the layout lands ``slicerplug.api.decompose_file`` with the CLI's defaults), wall seconds end to end,
+- **ours**: ``slicerplug.app.decompose_model(model, out, Options())`` (the defaults of ``slicerplug decompose``),
+  wall seconds end to end,
   then ``verify_summary`` with PrusaSlicer (every part as written; pins not sliced). ``source`` from
   summary.json says which kind of answer won (cover, slope_cover, planar_cut, whole).
 
@@ -49,8 +49,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -76,43 +74,30 @@ TIE_POINTS = 2.0
 AXIS_NAMES = {(0, 0, 1): "+z", (0, 0, -1): "-z", (1, 0, 0): "+x", (-1, 0, 0): "-x", (0, 1, 0): "+y", (0, -1, 0): "-y"}
 
 
-# ----------------------------------------------------------------------------- imports across the layout change
+# ----------------------------------------------------------------------------- the package's entry points
 
 def _cutting():
-    try:
-        from slicerplug.parts.cutting import to_manifold, to_trimesh
-    except ImportError:
-        from slicerplug.parts.cutting import to_manifold, to_trimesh
+    from slicerplug.parts.cutting import to_manifold, to_trimesh
+
     return to_manifold, to_trimesh
 
 
 def _shape_from_mesh():
-    try:
-        from slicerplug.input.shape import shape_from_mesh
-    except ImportError:
-        from slicerplug.input.shape import shape_from_mesh
+    from slicerplug.input.shape import shape_from_mesh
+
     return shape_from_mesh
 
 
 def run_decompose(model: Path, out: Path) -> tuple[dict, str]:
     """Ours with the defaults every surface uses; (summary document, which entry point)."""
-    try:
-        from slicerplug.app import Options, decompose_model
-    except ImportError:
-        from slicerplug.api import decompose_file
+    from slicerplug.app import Options, decompose_model
 
-        # what `slicerplug decompose` passes before slicerplug/app.py exists
-        return decompose_file(model, out, rank="saving_per_part", connectors="pins", picture=True), "api.decompose_file"
-    res = decompose_model(model, out, Options())
-    # a Result (to_summary() is the summary.json written) since the application core; a dict before
-    return (res.to_summary() if hasattr(res, "to_summary") else res), "app.decompose_model"
+    return decompose_model(model, out, Options()).to_summary(), "app.decompose_model"
 
 
 def run_verify(out: Path, profile, timeout_s: float) -> dict:
-    try:
-        from slicerplug.verify.compare import verify_summary
-    except ImportError:
-        from slicerplug.verify.compare import verify_summary
+    from slicerplug.verify.compare import verify_summary
+
     return verify_summary(out / "summary.json", slicer="prusaslicer", profile=profile, jobs=1, timeout_s=timeout_s)
 
 
@@ -301,7 +286,7 @@ def pair_column(sl: Slicer, singles: list[dict], thr, first: int, second: int, s
     for i, d in enumerate(chosen):
         om, oup, orun = d["other"]
         ou, _ = best_axis(om, thr)
-        items = [(f"p1", evp._placed(d["parts"][0], d["ups"][0])), (f"p2", evp._placed(d["parts"][1], d["ups"][1]))]
+        items = [("p1", evp._placed(d["parts"][0], d["ups"][0])), ("p2", evp._placed(d["parts"][1], d["ups"][1]))]
         if not np.allclose(ou, oup):
             items.append(("o", evp._placed(om, ou)))
         res = sl.measure(items)
