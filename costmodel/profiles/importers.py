@@ -6,7 +6,7 @@
   parents applied left to right, the preset's own keys last). The presets are chosen by the keyword
   arguments, else the bundle's ``[presets]`` section, else the only non-abstract one.
 - :func:`load_cura_json` -- a ``*.def.json`` with its ``inherits`` chain (``fdmprinter`` is looked up next
-  to the file, in ``.cache/cura`` of this repository, or in ``/usr/share/cura``); ``overrides`` are Cura
+  to the file or in ``/usr/share/cura``, where Debian's ``cura`` package puts it); ``overrides`` are Cura
   keys (``CuraEngine -s key=value``) set before Cura's ``value`` expressions are evaluated.
 
 Both return ``(PrinterProfile, ignored_keys)``: keys we do not model are ignored (``verbose`` lists them).
@@ -252,9 +252,7 @@ def load_prusaslicer_ini(path: str | Path, *, overrides: dict[str, str] | None =
 
 # -- Cura -----------------------------------------------------------------------------------------------
 def _cura_search_dirs(path: Path) -> list[Path]:
-    here = Path(__file__).resolve().parent.parent
-    return [path.parent, here / ".cache/cura/usr/share/cura/resources/definitions",
-            Path("/usr/share/cura/resources/definitions")]
+    return [path.parent, Path("/usr/share/cura/resources/definitions")]
 
 
 def _cura_chain(path: Path) -> list[dict]:
