@@ -482,7 +482,7 @@ def bsp_solutions(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: Direc
     paper's exact cover (§4.4) under "least total support + ``part_cost_mm3`` per part" (issue 14 items
     1–2; see the module docstring).
 
-    grid : the samples (:func:`.pipeline.shape_grid`); ups : (2m, d) §4.1 up-vectors (:func:`.pipeline.shape_ups`)
+    grid : the samples (:func:`.sampling.shape_grid`); ups : (2m, d) §4.1 up-vectors (:func:`.sampling.shape_ups`)
     reach : :func:`.slope.reach_cells` of the profile's printable slope
     grids : the pipeline's :class:`~slicerplug.geometry.grid.DirectionGrids` (rotated rasters are shared)
     part_cost_mm3 : price of one more part in mm³ of support (``--part-cost``)

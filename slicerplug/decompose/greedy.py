@@ -62,7 +62,7 @@ def _components(pairs, mask, n):
 
 def greedy_decompose(shape, params, *, progress=None, min_fraction: float = 0.01):
     """Greedy baseline -> :class:`Decomposition` with a single solution."""
-    from .pipeline import Decomposition, shape_grid, shape_ups
+    from .sampling import Decomposition, shape_grid, shape_ups
     from .solutions import Part, Solution
 
     t0 = time.perf_counter()
