@@ -35,22 +35,13 @@ import trimesh
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE))
+
+from planar_cut_baseline import scaled  # noqa: E402  (loaded like an input; under 20 / over 150 mm -> 50 mm)
 
 DATA = HERE.parent.parent / "shared" / "data" / "meshes"
 REACH_SCALES = (1.26, 1.79)  # calibration only: the proxy with a wider reach (diagonal steps printable, 2 cells)
 REAL = ["coat_hook.stl", "broken_stool.stl", "castle.stl", "cow.obj", "angle_block.STL", "fertility.off"]
-
-
-def scaled(path: Path) -> trimesh.Trimesh:
-    """As ``real_slicer_decides.scaled``: loaded and repaired like an input; under 20 / over 150 mm -> 50 mm."""
-    from slicerplug.input.shape import shape_from_mesh
-
-    mesh = shape_from_mesh(trimesh.load(path, force="mesh"), name=path.name).mesh
-    ext = float(np.max(mesh.extents))
-    if ext < 20 or ext > 150:
-        mesh = mesh.copy()
-        mesh.apply_scale(50.0 / ext)
-    return mesh
 
 
 def item_mesh(name: str) -> trimesh.Trimesh:

@@ -33,6 +33,8 @@ DEFAULT = ("over_t.stl,mushroom.off,f_shape.stl,hook.stl,coat_hook.stl,angle_blo
 
 
 def scaled(path: Path) -> trimesh.Trimesh:
+    """A benchmark mesh loaded and repaired like an input; under 20 mm or over 150 mm it is scaled to 50 mm
+    (the one scaling every real-mesh benchmark uses)."""
     mesh = shape_from_mesh(trimesh.load(path, force="mesh"), name=path.name).mesh
     ext = float(np.max(mesh.extents))
     if ext < 20 or ext > 150:

@@ -64,6 +64,7 @@ sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 
 import export_vs_prusaslicer as evp  # noqa: E402  (the slicer context, measuring, placing)
+from planar_cut_baseline import scaled  # noqa: E402  (loaded like an input; under 20 / over 150 mm -> 50 mm)
 
 DATA = evp.DATA
 SUFFIXES = evp.SUFFIXES
@@ -80,12 +81,6 @@ def _cutting():
     from slicerplug.parts.cutting import to_manifold, to_trimesh
 
     return to_manifold, to_trimesh
-
-
-def _shape_from_mesh():
-    from slicerplug.input.shape import shape_from_mesh
-
-    return shape_from_mesh
 
 
 def run_decompose(model: Path, out: Path) -> tuple[dict, str]:
@@ -107,16 +102,6 @@ def paperlike_names() -> list[str]:
     from slicerplug.testing.paperlike import MODELS
 
     return list(MODELS)
-
-
-def scaled(path: Path) -> trimesh.Trimesh:
-    """As ``planar_cut_baseline.scaled``: loaded and repaired like an input; under 20 / over 150 mm -> 50 mm."""
-    mesh = _shape_from_mesh()(trimesh.load(path, force="mesh"), name=path.name).mesh
-    ext = float(np.max(mesh.extents))
-    if ext < 20 or ext > 150:
-        mesh = mesh.copy()
-        mesh.apply_scale(50.0 / ext)
-    return mesh
 
 
 def item_mesh(spec: str) -> trimesh.Trimesh:
