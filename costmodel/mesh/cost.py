@@ -233,11 +233,19 @@ def compare(whole, parts, profile=None, *, whole_up=None) -> Comparison:
     if not parts:
         raise ValueError("compare needs at least one part")
     w = estimate(whole, prof, up=whole_up)
-    pc = tuple(estimate(p, prof, up=(0.0, 0.0, 1.0)) for p in parts)
+    return combine(w, [estimate(p, prof, up=(0.0, 0.0, 1.0)) for p in parts])
+
+
+def combine(whole: PrintCost, parts) -> Comparison:
+    """The :class:`Comparison` of an already costed whole and already costed parts (sequence of
+    :class:`PrintCost`): totals summed over the parts, saving on support plastic volume as in :func:`compare`."""
+    pc = tuple(parts)
+    if not pc:
+        raise ValueError("combine needs at least one part")
     s_parts = float(sum(p.support_volume_mm3 for p in pc))
-    saving = 1.0 - s_parts / w.support_volume_mm3 if w.support_volume_mm3 > 0 else 0.0
+    saving = 1.0 - s_parts / whole.support_volume_mm3 if whole.support_volume_mm3 > 0 else 0.0
     return Comparison(
-        whole=w, parts=pc, parts_support_volume_mm3=s_parts,
+        whole=whole, parts=pc, parts_support_volume_mm3=s_parts,
         parts_support_filament_mm=float(sum(p.support_filament_mm for p in pc)),
         parts_filament_mm=float(sum(p.filament_mm for p in pc)), parts_mass_g=float(sum(p.mass_g for p in pc)),
         parts_cost=float(sum(p.cost for p in pc)), parts_time_s=float(sum(p.time_s for p in pc)), saving=saving)
