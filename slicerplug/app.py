@@ -25,6 +25,7 @@ from .result.model import Result
 from .result.ranking import RankBy
 
 DEFAULT_RANK = RankBy.FEWEST_PARTS
+MAX_JOBS = 4  # default process count for ranking: the CPU count, at most this (memory: ~1 GiB each)
 
 
 @dataclass(frozen=True)
@@ -35,6 +36,8 @@ class Options:
     rank : how the cost model orders the alternatives (3D); None keeps the paper's eq. 6 order and skips it
     profile : printer profile for the cost model and the printable slope (a loaded
         :class:`costmodel.profiles.PrinterProfile`, a shipped name or a path; None: the default profile)
+    jobs : processes that cut and cost the alternatives side by side (3D ranking); None: the CPU count,
+        at most :data:`MAX_JOBS`; 1: in-process (what a batch worker uses: the batch is already parallel)
     """
 
     params: Params = field(default_factory=Params)
@@ -44,8 +47,11 @@ class Options:
     picture: bool = True
     strict_pyramidal: bool = False
     profile: object = None
+    jobs: int | None = None
 
     def __post_init__(self):
+        if self.jobs is not None and self.jobs < 1:
+            raise ValueError(f"jobs must be >= 1, got {self.jobs}")
         if self.rank is not None:
             object.__setattr__(self, "rank", RankBy.parse(self.rank, what="rank"))
 
@@ -55,6 +61,12 @@ class Options:
         return {"params": {k: str(v) for k, v in asdict(self.params).items()}, "profile": prof,
                 "rank": None if self.rank is None else self.rank.value, "connectors": self.connectors,
                 "export": self.export, "picture": self.picture, "strict_pyramidal": self.strict_pyramidal}
+
+    def job_count(self) -> int:
+        """Processes for the ranking: ``jobs``, or the CPU count up to :data:`MAX_JOBS`."""
+        import os
+
+        return self.jobs if self.jobs is not None else max(1, min(os.cpu_count() or 1, MAX_JOBS))
 
 
 def add_pipeline_options(parser: argparse.ArgumentParser, *, exporting: bool = True) -> None:
@@ -91,6 +103,9 @@ def add_pipeline_options(parser: argparse.ArgumentParser, *, exporting: bool = T
                    help="3D: order the alternatives by the cost model: " + ", ".join(r.value for r in RankBy)
                         + f" (default {DEFAULT_RANK.value}), or none (the paper's order, no cost model)")
     g.add_argument("--connectors", default="pins", help="pins (default) or none")
+    g.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help=f"processes side by side: 3D ranking cuts and costs the alternatives in them (default: the CPU "
+                        f"count, at most {MAX_JOBS}); verify: also the slicer runs (default 2)")
     if exporting:
         g.add_argument("--no-export", action="store_true", help="3D: do not cut and write part files")
 
@@ -103,7 +118,7 @@ def options_from_args(args: argparse.Namespace, *, profile=None, **overrides) ->
                     part_cost_mm3=args.part_cost)
     rank = None if str(args.rank).lower() == "none" else args.rank
     kw = dict(params=params, rank=rank, strict_pyramidal=args.strict_pyramidal, profile=profile,
-              connectors=args.connectors, export=not getattr(args, "no_export", False))
+              connectors=args.connectors, export=not getattr(args, "no_export", False), jobs=args.jobs)
     kw.update(overrides)
     return Options(**kw)
 
@@ -125,7 +140,7 @@ def decompose_model(source: str | Path | Shape, out_dir: str | Path, options: Op
     decomp = decompose(shape, params, progress=progress)
     return write_result(decomp, out_dir, params=params, export=options.export, connectors=options.connectors,
                         profile=options.profile, rank=options.rank, picture=options.picture, progress=progress,
-                        t0=t0)
+                        t0=t0, jobs=options.job_count())
 
 
 def slope_params(params: Params, dimension: int, *, profile=None, strict_pyramidal: bool = False) -> Params:
@@ -142,7 +157,7 @@ def slope_params(params: Params, dimension: int, *, profile=None, strict_pyramid
 
 def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, export: bool = True,
                  connectors: str = "pins", profile=None, rank: str | None = None, picture: bool = True,
-                 progress: Reporter | None = None, t0: float | None = None) -> Result:
+                 progress: Reporter | None = None, t0: float | None = None, jobs: int = 1) -> Result:
     """Rank ``decomp``'s alternatives (3D, cost model), export the best once, draw the picture, and write
     summary.json + labels.npz into ``out_dir``; returns the :class:`Result`.
 
@@ -169,7 +184,7 @@ def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, 
             from .result.ranking import rank_result
 
             progress.stage("ranking by the cost model")
-            result = rank_result(result, shape.mesh, profile=profile, rank=rank)
+            result = rank_result(result, shape.mesh, profile=profile, rank=rank, jobs=jobs, progress=progress)
         if shape.dimension == 3 and export:
             progress.stage("exporting parts")
             _export_best(result, shape.mesh, tmp, connectors=connectors, profile=profile, progress=progress)

@@ -95,3 +95,30 @@ def test_estimate_takes_a_negative_up_vector(tmp_path, capsys):
     assert main(["estimate", str(box), "--up", "-1,0,0", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["up"] == pytest.approx([-1.0, 0.0, 0.0])
+
+
+def test_ranking_in_processes_matches_in_process(tmp_path, monkeypatch):
+    """``--jobs``: alternatives cut and costed in worker processes give the in-process ranking exactly
+    (one decomposition, ranked twice)."""
+    from slicerplug.app import slope_params, write_result
+    from slicerplug.decompose.pipeline import Params, decompose
+    from slicerplug.input.shape import load_shape
+    from slicerplug.result import ranking
+
+    model = tmp_path / "capsule.stl"
+    capsule = trimesh.creation.capsule(height=36.0, radius=7.0, count=[16, 16])
+    capsule.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+    capsule.export(model)
+    params = slope_params(Params(samples=2000, max_parts=3, time_limit_s=2), 3)
+    decomp = decompose(load_shape(model), params)
+    kw = dict(params=params, connectors="none", picture=False, rank="fewest_parts")
+    one = write_result(decomp, tmp_path / "one", jobs=1, **kw)
+    calls = []
+    real = ranking._worth_processes
+    monkeypatch.setattr(ranking, "PROCESS_MIN_VOXELS", 0.0)
+    monkeypatch.setattr(ranking, "_worth_processes", lambda *a: calls.append(real(*a)) or calls[-1])
+    two = write_result(decomp, tmp_path / "two", jobs=2, **kw)
+    assert calls == [True]  # the worker processes did run
+    assert len(one.alternatives) >= 2
+    assert [a.cost for a in one.alternatives] == [a.cost for a in two.alternatives]
+    assert one.ranking == two.ranking

@@ -28,7 +28,6 @@ def register(subparsers) -> None:
     add_profile_option(p)
     p.add_argument("--json", action="store_true", help="print verify.json to stdout instead of a table")
     p.add_argument("--keep-gcode", default=None, metavar="DIR", help="keep the measured G-code files in DIR")
-    p.add_argument("--jobs", type=int, default=2, help="slicer runs in parallel (default 2)")
     p.add_argument("--timeout", type=float, default=600.0, help="per slicer run, s (default 600)")
     p.add_argument("-o", "--out", default=None, help="MODEL input: folder for the decomposition and verify.json")
     add_pipeline_options(p, exporting=False)  # MODEL input: decomposed as by `slicerplug decompose`
@@ -54,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         if _is_summary(src):
             doc = verify_summary(src, slicer=args.slicer, slicer_path=args.slicer_path, profile=profile,
-                                 jobs=args.jobs, keep_gcode=args.keep_gcode, timeout_s=args.timeout, progress=rep)
+                                 jobs=args.jobs or 2, keep_gcode=args.keep_gcode, timeout_s=args.timeout, progress=rep)
         else:
             doc = _verify_model(src, args, profile, rep)
     finally:
@@ -71,7 +70,7 @@ def _verify_model(src: Path, args, profile, rep) -> dict:
     from ..app import decompose_model, options_from_args
     from ..verify.compare import verify_summary
 
-    kw = dict(slicer=args.slicer, slicer_path=args.slicer_path, profile=profile, jobs=args.jobs,
+    kw = dict(slicer=args.slicer, slicer_path=args.slicer_path, profile=profile, jobs=args.jobs or 2,
               keep_gcode=args.keep_gcode, timeout_s=args.timeout, progress=rep)
     options = options_from_args(args, profile=profile, picture=False)
     if args.out is not None:

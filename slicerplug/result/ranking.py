@@ -86,27 +86,34 @@ def rank_alternatives(alternatives, whole_mesh, profile=None, *, rank: str = "fe
 
 def _cost_impl(alternatives, whole_mesh, profile) -> list[RankedAlternative]:
     import costmodel
+    from costmodel.profiles import PrinterProfile, load_profile
+
+    prof = profile if isinstance(profile, PrinterProfile) else load_profile(profile)
+    whole = costmodel.estimate(whole_mesh, prof)  # its best orientation, searched once
+    costs = [None if len(alt["parts"]) == 1 else _part_costs(alt["parts"], prof) for alt in alternatives]
+    return _ranked(alternatives, costs, whole)
+
+
+def _part_costs(parts, prof) -> list:
+    """Each part (already in its print frame, +z up) costed as it will print."""
+    import costmodel
+
+    return [costmodel.estimate(p, prof, up=(0.0, 0.0, 1.0)) for p in parts]
+
+
+def _ranked(alternatives, costs, whole) -> list[RankedAlternative]:
+    """:class:`RankedAlternative` per alternative from its parts' costs (``costs[i]``: list of PrintCost,
+    or None for a one-part alternative: the model printed whole in its best orientation, ``whole``)."""
+    from costmodel.mesh.cost import combine
 
     out: list[RankedAlternative] = []
-    whole_up = None
-    for i, alt in enumerate(alternatives):
-        parts = alt["parts"]
-        if len(parts) == 1 and whole_up is None:  # the whole's best orientation, searched once
-            whole_up = costmodel.estimate(whole_mesh, profile).up
-        if len(parts) == 1:
-            # one part is the model printed whole: in its best orientation, which saves nothing
-            import trimesh
-
-            from costmodel.mesh.cost import place
-
-            parts = [trimesh.Trimesh(place(np.asarray(whole_mesh.vertices), whole_up), whole_mesh.faces, process=False)]
-        comp = costmodel.compare(whole_mesh, parts, profile, whole_up=whole_up)
-        whole_up = comp.whole.up  # the whole's best orientation is searched once
-        n = len(parts)
+    for i, (alt, pc) in enumerate(zip(alternatives, costs)):
+        comp = combine(whole, [whole] if pc is None else pc)
+        n = len(comp.parts)
         pd = alt.get("pd_score")
         out.append(RankedAlternative(i, n, float(comp.saving), float(comp.saving) / n, comp.parts_filament_mm,
-                                     comp.parts_support_filament_mm, comp.parts_support_volume_mm3, comp.parts_mass_g, comp.parts_cost,
-                                     comp.parts_time_s, None if pd is None else float(pd), comp))
+                                     comp.parts_support_filament_mm, comp.parts_support_volume_mm3, comp.parts_mass_g,
+                                     comp.parts_cost, comp.parts_time_s, None if pd is None else float(pd), comp))
     return out
 
 
@@ -149,7 +156,7 @@ def _surplus_cuts(order: list[int], alts: list[Alternative], *, keep: int) -> se
 
 
 def rank_result(result: Result, whole_mesh, *, profile=None, rank: str = "fewest_parts",
-                keep_cuts: int = 2) -> Result:
+                keep_cuts: int = 2, jobs: int = 1, progress=None) -> Result:
     """Cost every alternative of a 3D :class:`Result` and order them best first, in memory.
 
     Each alternative's parts are cut exactly (no connectors, nothing written) and costed against the
@@ -160,23 +167,19 @@ def rank_result(result: Result, whole_mesh, *, profile=None, rank: str = "fewest
     as a part is no real alternative (a part of zero height cannot be printed) and is dropped. A
     one-part best is the whole printed in its best orientation: its up-vector becomes that one.
     Nothing is exported here: the caller writes the best once.
+
+    jobs : processes that cut and cost the alternatives (and search the whole's orientation) side by
+        side; 1, or a run too small to repay starting them (:func:`_worth_processes`), works in-process
     """
     from costmodel.profiles import PrinterProfile, load_profile
 
-    from ..parts.export import export_all
-
     order = RankBy.parse(rank, what="rank")
     prof = profile if isinstance(profile, PrinterProfile) else load_profile(profile)
-    meshes = []
-    for alt in result.alternatives:
-        res = export_all(whole_mesh, alt.labels, result.origin, result.pitch, alt.ups, None, connectors="none",
-                         profile=prof, plate=False)
-        by_index = {p.index: p.mesh for p in res.parts}
-        meshes.append([by_index[i] for i in sorted(by_index)])
-    costable = [i for i, m in enumerate(meshes) if m and all(_solid(x, whole_mesh) for x in m)]
-    ranked = rank_alternatives([{"parts": meshes[i], "pd_score": result.alternatives[i].pd_score} for i in costable],
-                               whole_mesh, prof, rank=order.value,
-                               fewer_parts_first=float(result.whole.get("pyramidality", 1.0)) >= 0.9)
+    whole, costs = _cut_and_cost_all(result, whole_mesh, prof, jobs=jobs, progress=progress)
+    costable = [i for i, c in enumerate(costs) if c is not False]
+    alts = [{"pd_score": result.alternatives[i].pd_score} for i in costable]
+    ranked = sort_ranked(_ranked(alts, [costs[i] for i in costable], whole), order,
+                         fewer_parts_first=float(result.whole.get("pyramidality", 1.0)) >= 0.9)
     for r in ranked:
         r.index = costable[r.index]
         alt = result.alternatives[r.index]
@@ -197,6 +200,77 @@ def rank_result(result: Result, whole_mesh, *, profile=None, rank: str = "fewest
                                  "support_volume_mm3": round(r.support_volume_mm3, 1),
                                  "source": original[r.index].source} for r in pareto_front(ranked)]}
     return result
+
+
+# Work below a few seconds in-process is not worth two process start-ups (~1.5 s each: numpy, scipy,
+# trimesh, manifold3d imports). Work is counted in raster voxels: the whole's raster (the cost model
+# caps it at VOXEL_BUDGET) times the rasters of a run (~8 orientations of the whole + every part).
+PROCESS_MIN_VOXELS = 2e8
+
+
+def _worth_processes(whole_mesh, result: Result, jobs: int) -> bool:
+    from costmodel.mesh.cost import VOXEL_BUDGET
+
+    if jobs < 2 or len(result.alternatives) < 2:
+        return False
+    voxels = min(float(np.prod(np.ptp(whole_mesh.vertices, axis=0))) / (0.25 * 0.25 * 0.2), VOXEL_BUDGET)
+    rasters = 8 + sum(a.part_count for a in result.alternatives)
+    return voxels * rasters >= PROCESS_MIN_VOXELS
+
+
+def _cut_and_cost_all(result: Result, whole_mesh, prof, *, jobs: int, progress=None):
+    """The whole's best-orientation cost, and per alternative: its parts' costs (list of PrintCost), None
+    for a one-part alternative (the whole itself), or False when its cut leaves a part that is no solid."""
+    v, f = np.asarray(whole_mesh.vertices), np.asarray(whole_mesh.faces)
+    tasks = [None if a.part_count == 1 else (a.labels, result.origin, result.pitch, a.ups)
+             for a in result.alternatives]
+    todo = [i for i, t in enumerate(tasks) if t is not None]
+    costs: list = [None] * len(tasks)
+    total = len(todo) + 1
+    if not _worth_processes(whole_mesh, result, jobs):
+        whole = _whole_cost(v, f, prof)
+        for n, i in enumerate(todo):
+            costs[i] = _cut_and_cost(v, f, *tasks[i], prof)
+            if progress:
+                progress.advance(n + 2, total, "alternatives")
+        return whole, costs
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = multiprocessing.get_context("spawn")  # no fork of OR-tools' or manifold3d's threads
+    with ProcessPoolExecutor(max_workers=min(jobs, total), mp_context=ctx) as pool:
+        whole_f = pool.submit(_whole_cost, v, f, prof)  # the longest job first
+        futs = {pool.submit(_cut_and_cost, v, f, *tasks[i], prof): i for i in todo}
+        for n, (fut, i) in enumerate(futs.items()):
+            costs[i] = fut.result()
+            if progress:
+                progress.advance(n + 1, total, "alternatives")
+        whole = whole_f.result()
+    return whole, costs
+
+
+def _whole_cost(vertices, faces, prof):
+    """The whole model's cost in its best orientation (:func:`costmodel.estimate` with ``up=None``)."""
+    import costmodel
+    import trimesh
+
+    return costmodel.estimate(trimesh.Trimesh(vertices, faces, process=False), prof)
+
+
+def _cut_and_cost(vertices, faces, labels, origin, pitch, ups, prof):
+    """One alternative cut exactly (no connectors, nothing written) and its parts costed as they print;
+    False when a part is empty or flat (no real alternative)."""
+    import trimesh
+
+    from ..parts.export import export_all
+
+    whole = trimesh.Trimesh(vertices, faces, process=False)
+    res = export_all(whole, labels, origin, pitch, ups, None, connectors="none", profile=prof, plate=False)
+    by_index = {p.index: p.mesh for p in res.parts}
+    parts = [by_index[i] for i in sorted(by_index)]
+    if not parts or not all(_solid(x, whole) for x in parts):
+        return False
+    return _part_costs(parts, prof)
 
 
 def pareto_front(ranked: list[RankedAlternative]) -> list[RankedAlternative]:
