@@ -7,6 +7,14 @@ time (5 runs) and the judged quality figures. Optionally the same on meshes from
 with ``--meshes a.stl b.obj`` (labelled with a simple 2-part cut).
 
     python benchmarks/export_speed.py
+
+``--results OUT1 OUT2 ...`` exports every alternative of existing ``slicerplug decompose`` results (the
+best and each of summary.json ``alternatives``; connectors none, nothing written, as the ranking
+does), prints the seconds per result and, with ``--fingerprint FILE``, stores each part's volume,
+face count and interfaces; ``--compare FILE`` checks a later run part for part against it.
+
+    python benchmarks/export_speed.py --results /tmp/o_arm /tmp/o_cow --fingerprint before.json
+    python benchmarks/export_speed.py --results /tmp/o_arm /tmp/o_cow --compare before.json
 """
 from __future__ import annotations
 
@@ -167,14 +175,101 @@ def real_meshes(paths, *, max_parts: int) -> int:
     return 0
 
 
+def _fingerprint(res) -> list[dict]:
+    """Per exported part: index, volume, face and vertex counts, interfaces (rounded for JSON)."""
+    out = []
+    for p in res.parts:
+        out.append({"index": p.index, "volume_mm3": p.volume_mm3, "faces": len(p.mesh.faces),
+                    "vertices": len(p.mesh.vertices),
+                    "bounds": np.round(p.mesh.bounds, 9).tolist(),
+                    "interfaces": [{"other": f["other"], "area_mm2": f["area_mm2"], "max_dev_mm": f["max_dev_mm"],
+                                    "normal": f["normal"], "point": f["point"]} for f in p.interfaces]})
+    return out
+
+
+def _same(a, b, path="", rel=1e-9) -> list[str]:
+    """Differences between two fingerprints (floats to ``rel``, everything else exactly)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        if a.keys() != b.keys():
+            return [f"{path}: keys {sorted(a)} != {sorted(b)}"]
+        return [d for k in a for d in _same(a[k], b[k], f"{path}.{k}", rel)]
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return [f"{path}: {len(a)} items != {len(b)}"]
+        return [d for i, (x, y) in enumerate(zip(a, b)) for d in _same(x, y, f"{path}[{i}]", rel)]
+    if isinstance(a, float) or isinstance(b, float):
+        ok = abs(a - b) <= rel * max(1.0, abs(a), abs(b))
+        return [] if ok else [f"{path}: {a!r} != {b!r}"]
+    return [] if a == b else [f"{path}: {a!r} != {b!r}"]
+
+
+def result_folders(folders, *, fingerprint: str | None, compare: str | None) -> int:
+    """Export every alternative of each result folder; time it; store or compare the parts."""
+    import json
+
+    from slicerplug.input.shape import load_shape
+    from slicerplug.result.files import read_result
+
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"(load average at start: {load:.1f} on {os.cpu_count()} cores)\n")
+    print("| result | triangles | alternatives | parts (per alternative) | export all (s) | cut (s) |")
+    print("|---|---|---|---|---|---|")
+    prints: dict = {}
+    total = 0.0
+    for folder in folders:
+        result = read_result(folder)
+        cands = [Path(result.input), Path(folder) / result.input, Path(folder).parent / result.input]
+        mesh = load_shape(next((c for c in cands if c.exists()), cands[0])).mesh
+        per_alt, t_all, t_cut = [], 0.0, 0.0
+        for alt in result.alternatives:
+            t = time.perf_counter()
+            res = export_all(mesh, alt.labels, result.origin, result.pitch, alt.ups, None, connectors="none",
+                             plate=False)
+            t_all += time.perf_counter() - t
+            t_cut += res.stats["timing_s"]["cut"]
+            per_alt.append(_fingerprint(res))
+        total += t_all
+        prints[str(folder)] = per_alt
+        counts = "/".join(f"{len(p)}({alt.part_count})" for p, alt in zip(per_alt, result.alternatives))
+        print(f"| {Path(folder).name} | {len(mesh.faces)} | {len(result.alternatives)} | {counts} | {t_all:.2f} | "
+              f"{t_cut:.2f} |", flush=True)
+    print(f"\ntotal export of all alternatives: {total:.2f} s")
+    if fingerprint:
+        Path(fingerprint).write_text(json.dumps(prints, indent=1))
+    if compare:
+        old = json.loads(Path(compare).read_text())
+        bad = 0
+        for key, per_alt in prints.items():
+            diffs = _same(old.get(key), json.loads(json.dumps(per_alt)), key)
+            bad += len(diffs)
+            print(f"{Path(key).name}: {'identical' if not diffs else f'{len(diffs)} differences'}")
+            for d in diffs[:10]:
+                print("   ", d)
+        return 1 if bad else 0
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--results", nargs="*", default=None, help="result folders of `slicerplug decompose`: export "
+                    "every alternative, time it (see the module docstring)")
+    ap.add_argument("--fingerprint", default=None, help="--results: write the parts' figures to this JSON file")
+    ap.add_argument("--compare", default=None, help="--results: compare the parts with this fingerprint JSON file")
+    ap.add_argument("--repair-budget", type=float, default=None, help="--results: the planarity repair's time "
+                    "budget, s (default: the code's own, 3 s per cut; a large value makes the parts independent of "
+                    "the machine's speed, for --compare)")
     ap.add_argument("--pitch", type=float, default=1.5)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--meshes", nargs="*", default=None,
                     help="also decompose these meshes with the engine and judge the export of every solution")
     ap.add_argument("--max-parts", type=int, default=6)
     args = ap.parse_args(argv)
+    if args.results:
+        if args.repair_budget is not None:
+            from slicerplug.parts import cutting
+
+            cutting._repair_planarity.__kwdefaults__["budget_s"] = args.repair_budget
+        return result_folders(args.results, fingerprint=args.fingerprint, compare=args.compare)
     if args.meshes:
         return real_meshes(args.meshes, max_parts=args.max_parts)
     mesh = cross_mesh()

@@ -26,7 +26,7 @@ from ..geometry import manifold as mf
 from ..geometry.manifold import Manifold, checked
 from ..geometry.measure import shell_volumes
 from .snapping import FaceSnapper
-from .interfaces import measure_interfaces
+from .interfaces import InterfaceCache, measure_interfaces
 from .patches import Patch, Voxels, _auxiliary_plane, _fragment_plane, interface_patches, labelled_voxels
 
 __all__ = ["CutResult", "Patch", "Voxels", "checked", "cut_along_labels", "interface_patches", "labelled_voxels",
@@ -141,12 +141,12 @@ def cut_along_labels(mesh: trimesh.Trimesh, labels: np.ndarray, origin: np.ndarr
     vox = labelled_voxels(labels, origin, pitch)
     if vox.k == 0:
         raise ExportError("the label grid has no labelled voxel")
-    solid = to_manifold(mesh)
+    solid, shells = _input_solid(mesh)
     sliver = 1e-9 * solid.volume()
     patches = interface_patches(labels, origin, pitch, ups=ups)
     cutter = _Cutter(vox=vox, patches=patches, ups=ups, min_voxels=min_voxels, min_share=min_share, max_aux=max_aux,
                      sliver=sliver, snap=FaceSnapper(mesh.vertices, mesh.faces, reach_mm=pitch, min_area_mm2=4.0 * pitch**2))
-    frags, frag_label = cutter.run(_input_shells(solid))
+    frags, frag_label = cutter.run(list(shells))
     manifolds = []
     for label in range(vox.k):
         mine = [f for f, l in zip(frags, frag_label) if l == label]
@@ -159,6 +159,28 @@ def cut_along_labels(mesh: trimesh.Trimesh, labels: np.ndarray, origin: np.ndarr
         meshes = [to_trimesh(m, drop_below_mm3=sliver) if not m.is_empty() else _empty() for m in manifolds]
         faces = [[] for _ in meshes]
     return CutResult(manifolds, patches, sorted(cutter.used_any), len(frags), frag_label, planes, meshes, faces)
+
+
+_INPUT_CACHE: dict = {}
+
+
+def _input_solid(mesh: trimesh.Trimesh) -> tuple[Manifold, tuple]:
+    """(the input as a manifold, its shells) — remembered for the last two meshes by their content, since
+    every alternative of one model is cut from the same mesh (manifolds are immutable, so sharing is safe)."""
+    import hashlib
+
+    v = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    f = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+    key = (v.shape, f.shape, hashlib.blake2b(v.tobytes(), digest_size=16).digest(),
+           hashlib.blake2b(f.tobytes(), digest_size=16).digest())
+    hit = _INPUT_CACHE.get(key)
+    if hit is None:
+        solid = to_manifold(mesh)
+        hit = (solid, tuple(_input_shells(solid)))
+        while len(_INPUT_CACHE) >= 2:
+            _INPUT_CACHE.pop(next(iter(_INPUT_CACHE)))
+        _INPUT_CACHE[key] = hit
+    return hit
 
 
 def _input_shells(solid: Manifold) -> list[Manifold]:
@@ -287,13 +309,17 @@ class _Cutter:
         return out
 
 
-def _badness(meshes, planes, pitch, tol_share=0.01):
-    """(number of interfaces off their plane by > tol_share of the part size, their excess), interfaces."""
-    diag = max((float(np.linalg.norm(np.ptp(m.vertices, axis=0))) for m in meshes if len(m.faces)), default=1.0)
-    faces = measure_interfaces(meshes, planes, tol_mm=1e-6 * diag + 1e-9)
+def _badness(meshes, planes, pitch, tol_share=0.01, cache: InterfaceCache | None = None):
+    """(number of interfaces off their plane by > tol_share of the part size, their excess), interfaces.
+
+    cache : shared by the calls of one repair, so parts left unchanged by a trial are not measured again
+    """
+    sizes = [float(np.linalg.norm(np.ptp(m.vertices, axis=0))) if len(m.faces) else None for m in meshes]
+    diag = max((d for d in sizes if d is not None), default=1.0)
+    faces = measure_interfaces(meshes, planes, tol_mm=1e-6 * diag + 1e-9, cache=cache)
     count, excess = 0, 0.0
-    for m, fl in zip(meshes, faces):
-        size = float(np.linalg.norm(np.ptp(m.vertices, axis=0))) if len(m.faces) else 1.0
+    for d, fl in zip(sizes, faces):
+        size = d if d is not None else 1.0
         for f in fl:
             over = f["max_dev_mm"] / size - tol_share
             if over > 0:
@@ -313,7 +339,8 @@ def _repair_planarity(manifolds, planes, vox, *, pitch, sliver, max_rounds: int 
     excess) of non-planar interfaces drops.
     """
     meshes = [to_trimesh(m, drop_below_mm3=sliver) if not m.is_empty() else _empty() for m in manifolds]
-    score, faces = _badness(meshes, planes, pitch)
+    cache = InterfaceCache(planes)
+    score, faces = _badness(meshes, planes, pitch, cache=cache)
     if score[0] == 0:
         return manifolds, meshes, faces
     import time
@@ -346,7 +373,7 @@ def _repair_planarity(manifolds, planes, vox, *, pitch, sliver, max_rounds: int 
             tmeshes[x], tmeshes[y] = (to_trimesh(trial[0], drop_below_mm3=sliver), to_trimesh(trial[1], drop_below_mm3=sliver))
             if not len(tmeshes[x].faces) or not len(tmeshes[y].faces):
                 continue
-            tscore, tfaces = _badness(tmeshes, planes, pitch)
+            tscore, tfaces = _badness(tmeshes, planes, pitch, cache=cache)
             if tscore < score:
                 manifolds = list(manifolds)
                 manifolds[x], manifolds[y] = trial

@@ -10,7 +10,8 @@ import shapely
 import trimesh
 
 
-def measure_interfaces(parts: list[trimesh.Trimesh], planes: np.ndarray, *, tol_mm: float) -> list[list[dict]]:
+def measure_interfaces(parts: list[trimesh.Trimesh], planes: np.ndarray, *, tol_mm: float,
+                       cache: "InterfaceCache | None" = None) -> list[list[dict]]:
     """The flat faces each part shares with each other part, measured as the contact region.
 
     On each cut plane, the faces of part x lying on it and facing one way are projected into the
@@ -22,6 +23,9 @@ def measure_interfaces(parts: list[trimesh.Trimesh], planes: np.ndarray, *, tol_
     parts : k closed meshes in one frame
     planes : (p, 4) float, rows ``(nx, ny, nz, offset)`` of the cut planes used
     tol_mm : how far a face's vertices may be from a plane to lie on it
+    cache : an :class:`InterfaceCache` for these ``planes``, shared by calls on part lists that keep
+        some of the same mesh objects (a part's faces on the planes, and each pair's interfaces, are
+        then measured once per mesh object; the meshes must not be changed in place meanwhile)
     returns : per part, a list of ``{other, normal, point, area_mm2, max_dev_mm, faces, plane, contact}``
         (normal points out of the part; ``point`` is the contact's centroid; ``area_mm2`` the contact
         area; ``max_dev_mm`` is the largest distance of a vertex of the part's touching faces from their
@@ -33,43 +37,106 @@ def measure_interfaces(parts: list[trimesh.Trimesh], planes: np.ndarray, *, tol_
     out: list[list[dict]] = [[] for _ in parts]
     if len(planes) == 0:
         return out
-    frames = [plane_frame(pl) for pl in planes]
+    if cache is None or not cache.fits(planes):
+        cache = InterfaceCache(planes)
+    frames = cache.frames
     # regions[x][(p, sign)] = (face indices, their 2D triangles as polygons, their union)
-    regions: list[dict] = []
-    for part in parts:
-        mine: dict = {}
-        if len(part.faces):
-            tri = part.vertices[part.faces]
-            dist = np.abs(np.einsum("fvc,pc->fpv", tri, planes[:, :3]) - planes[None, :, 3:4])
-            align = part.face_normals @ planes[:, :3].T
-            on = (dist.max(axis=2) < tol_mm) & (np.abs(align) > 1 - 1e-6)
-            cut = np.flatnonzero(on.any(axis=1))
-            pl = np.argmax(on[cut], axis=1)
-            sg = np.sign(align[cut, pl])
-            for p in np.unique(pl):
-                for sign in (1.0, -1.0):
-                    sel = cut[(pl == p) & (sg == sign)]
-                    if len(sel):
-                        polys = _triangles_2d(tri[sel], frames[p])
-                        mine[(int(p), sign)] = (sel, polys, shapely.union_all(polys))
-        regions.append(mine)
+    regions = [cache.regions(part, tol_mm) for part in parts]
     scale = max(float(np.ptp(np.concatenate([q.vertices for q in parts if len(q.vertices)]), axis=0).max()), 1e-9)
     min_area = max(tol_mm * scale, 1e-12 * scale * scale)
     for x in range(len(parts)):
-        touching: dict[int, list] = {}
-        for (p, sign), (sel, polys, union) in regions[x].items():
-            for y in range(len(parts)):
-                other = regions[y].get((p, -sign)) if y != x else None
+        if not regions[x]:
+            continue
+        for y in range(len(parts)):
+            if y == x or not regions[y]:
+                continue
+            rec = cache.record(parts[x], parts[y], y, regions[x], regions[y], tol_mm, min_area)
+            if rec is not None:
+                out[x].append(rec)
+    return out
+
+
+class InterfaceCache:
+    """What :func:`measure_interfaces` measured per mesh object and per pair, for one set of planes.
+
+    Parts that a later call gets unchanged (the same trimesh objects) are not measured again: their
+    faces on the planes and their unions, and every pair's contacts and interface record, come from
+    here. The cache holds a reference to each mesh it keys on (so an id is never reused meanwhile).
+    """
+
+    def __init__(self, planes: np.ndarray):
+        self.planes = np.array(planes, dtype=np.float64).reshape(-1, 4)
+        self.frames = [plane_frame(pl) for pl in self.planes]
+        self._regions: dict = {}
+        self._records: dict = {}
+
+    def fits(self, planes: np.ndarray) -> bool:
+        return planes.shape == self.planes.shape and bool(np.array_equal(planes, self.planes))
+
+    def regions(self, part: trimesh.Trimesh, tol_mm: float) -> dict:
+        key = (id(part), tol_mm)
+        hit = self._regions.get(key)
+        if hit is None:
+            hit = self._regions[key] = (part, _part_regions(part, self.planes, self.frames, tol_mm))
+        return hit[1]
+
+    def record(self, part, other_part, y, mine, theirs, tol_mm, min_area):
+        """Part ``part``'s interface record with part ``y`` (``other_part``), or None if they do not touch."""
+        key = (id(part), id(other_part), y, tol_mm, min_area)
+        hit = self._records.get(key)
+        if hit is None:
+            pieces = []
+            for (p, sign), (sel, polys, union) in mine.items():
+                other = theirs.get((p, -sign))
                 if other is None:
                     continue
                 contact = shapely.intersection(union, other[2])
                 if contact.area <= min_area:
                     continue
-                share = shapely.area(shapely.intersection(polys, contact))
-                touching.setdefault(y, []).append((p, sign, contact, sel[share > min_area * 1e-3]))
-        for y, pieces in sorted(touching.items()):
-            out[x].append(_interface_record(parts[x], y, pieces, frames))
-    return out
+                pieces.append((p, sign, contact, sel[_shares(polys, contact) > min_area * 1e-3]))
+            rec = _interface_record(part, y, pieces, self.frames) if pieces else None
+            hit = self._records[key] = (part, other_part, rec)
+        return hit[2]
+
+
+def _part_regions(part: trimesh.Trimesh, planes: np.ndarray, frames: list, tol_mm: float) -> dict:
+    """{(plane, sign): (face indices, their 2D triangles, their union)} of one part's faces on the planes.
+
+    A face lies on a plane when its normal is (anti)parallel to the plane's and its three vertices are
+    within ``tol_mm``; the distances are computed only for the faces whose normal is aligned with some plane.
+    """
+    mine: dict = {}
+    if not len(part.faces):
+        return mine
+    align = part.face_normals @ planes[:, :3].T
+    aligned = np.abs(align) > 1 - 1e-6
+    cand = np.flatnonzero(aligned.any(axis=1))
+    if not len(cand):
+        return mine
+    tri = part.vertices[part.faces[cand]]
+    dist = np.abs(np.einsum("fvc,pc->fpv", tri, planes[:, :3]) - planes[None, :, 3:4])
+    on = (dist.max(axis=2) < tol_mm) & aligned[cand]
+    hit = np.flatnonzero(on.any(axis=1))
+    cut = cand[hit]
+    pl = np.argmax(on[hit], axis=1)
+    sg = np.sign(align[cut, pl])
+    for p in np.unique(pl):
+        for sign in (1.0, -1.0):
+            m = (pl == p) & (sg == sign)
+            if m.any():
+                polys = _triangles_2d(tri[hit[m]], frames[p])
+                mine[(int(p), sign)] = (cut[m], polys, shapely.union_all(polys))
+    return mine
+
+
+def _shares(polys: np.ndarray, contact) -> np.ndarray:
+    """Area of each triangle (shapely polygons) inside ``contact``; 0 for those that miss it."""
+    shapely.prepare(contact)
+    share = np.zeros(len(polys))
+    near = shapely.intersects(contact, polys)
+    if near.any():
+        share[near] = shapely.area(shapely.intersection(polys[near], contact))
+    return share
 
 
 def plane_frame(plane: np.ndarray) -> np.ndarray:
