@@ -139,10 +139,29 @@ def iter_chunks(source, *, chunk_bytes: int = CHUNK_BYTES, status: dict | None =
         yield data, name
 
 
+def keep_freed_memory() -> bool:
+    """Ask glibc's allocator to keep freed memory for reuse (for a command-line process).
+
+    The evaluator's numpy temporaries are 0.1–4 MB each; by default glibc serves blocks above its
+    mmap threshold with fresh pages and returns freed heap tops to the system, so every chunk faults
+    its arrays in again (about 90 k page faults and 0.2 s of kernel time on a 100 MB file). Raising
+    the mmap and trim thresholds to 32 MiB keeps the chunk's working set mapped (a few MB more
+    peak RSS). Process-wide, so it is the caller's choice (``slicerplug cost`` makes it); returns
+    whether it took effect (False off glibc)."""
+    try:
+        import ctypes
+
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    m_trim_threshold, m_mmap_threshold = -1, -3
+    return bool(mallopt(m_mmap_threshold, 1 << 25)) and bool(mallopt(m_trim_threshold, 1 << 25))
+
+
 def source_name(source) -> str:
     if isinstance(source, (str, os.PathLike)):
         return os.fspath(source)
     return getattr(source, "name", "<lines>")
 
 
-__all__ = ["CHUNK_BYTES", "MAX_LINE_BYTES", "iter_chunks", "source_name"]
+__all__ = ["CHUNK_BYTES", "MAX_LINE_BYTES", "iter_chunks", "keep_freed_memory", "source_name"]

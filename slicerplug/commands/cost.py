@@ -31,9 +31,9 @@ def _profile(args):
 
     name = getattr(args, "profile", None)
     sets = getattr(args, "set", None) or []
-    loader = getattr(profiles, "load_profile", None)
     if name is None and not sets:
-        return None
+        return None  # (before the loader's import: 30 ms of start-up for nothing)
+    loader = getattr(profiles, "load_profile", None)
     if loader is not None:
         return loader(name, overrides=list(sets))
     if name is not None:
@@ -55,8 +55,10 @@ def _profile(args):
 
 def run(args) -> int:
     from costmodel.gcode import evaluate_gcode
+    from costmodel.gcode.reading import keep_freed_memory
     from slicerplug.progress import reporter
 
+    keep_freed_memory()  # this process only runs the evaluation: no page faults for its temporaries
     rep = reporter(quiet=getattr(args, "quiet", False))
     rep.stage(f"reading {args.gcode}")
     try:
