@@ -18,10 +18,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from costmodel.mesh.slicer import LayerRaster
-from costmodel.mesh.support import SupportResult, flow_spacing_mm
+from costmodel.mesh.support import SupportResult, _dilate_layers, flow_spacing_mm, islands_per_layer, plane_components
 
 INFILL_FACTOR = 1.0  # sparse infill plastic per (area x h x density); calibrated structure, see RESULTS.md
 TRAVEL_PER_ISLAND_MM = 10.0  # mean travel to reach an island on a layer
@@ -62,47 +61,56 @@ def model_material(raster: LayerRaster, contour_mm: np.ndarray, profile) -> Mode
     return _material_impl(raster, np.asarray(contour_mm, dtype=np.float64), profile)
 
 
-def islands_per_layer(labels: np.ndarray) -> np.ndarray:
-    """Components per layer of an in-plane labelling (L, ny, nx): ``ndimage.label`` numbers components in
-    scan order, so layer k holds the labels between the running maxima of layers k-1 and k."""
-    top = np.maximum.accumulate(labels.reshape(labels.shape[0], -1).max(axis=1))
-    return np.diff(top, prepend=0).astype(np.float64)
+def _layers_all(occ: np.ndarray, n: int) -> np.ndarray:
+    """``out[k] = occ[k:k + n].all()`` per pixel, False where ``k + n`` passes the top (n >= 1), by
+    doubling ANDs of whole layer slabs. occ : (L, ny, nx) bool. Returns (L, ny, nx) bool."""
+    n_layers = occ.shape[0]
+    cur = occ  # cur[k] = occ[k:k + span].all(), False past the top
+    span = 1
+    while 2 * span <= n:
+        nxt = np.zeros_like(occ)
+        if span < n_layers:
+            np.logical_and(cur[:-span], cur[span:], out=nxt[:-span])
+        cur = nxt
+        span *= 2
+    if span == n:
+        return cur.copy() if cur is occ else cur
+    out = np.zeros_like(occ)
+    rest = n - span  # 0 < rest < span: out[k] = cur[k] & cur[k + rest]
+    if rest < n_layers:
+        np.logical_and(cur[:-rest], cur[rest:], out=out[:-rest])
+    return out
 
 
 def _solid_mask(occ: np.ndarray, n_top: int, n_bottom: int, small_area_px: float, band_px: float):
-    """Solid voxels: within ``n_top`` layers under a top or ``n_bottom`` over a bottom surface, or in an
-    interior region (``occ`` shrunk by the perimeter band ``band_px``) smaller than ``small_area_px``
-    (PrusaSlicer ``solid_infill_below_area`` acts on the regions inside the perimeters); top-skin voxels
-    (directly under a top surface); the interior mask; island count per layer."""
+    """Solid voxels (L, ny, nx) bool: within ``n_top`` layers under a top or ``n_bottom`` over a bottom
+    surface (counting the voxel's own layer; beyond the raster is empty), or in an interior region (``occ``
+    shrunk by the perimeter band ``band_px``) smaller than ``small_area_px`` (PrusaSlicer
+    ``solid_infill_below_area`` acts on the regions inside the perimeters); top-skin voxels (L, ny, nx)
+    bool (directly under a top surface); island count per layer (L,) float."""
     n_layers = occ.shape[0]
-    # column run lengths: occupied layers up to the next empty one above / below
-    up = np.zeros(occ.shape, dtype=np.int16)
-    down = np.zeros(occ.shape, dtype=np.int16)
-    run = np.zeros(occ.shape[1:], dtype=np.int16)
-    for k in range(n_layers - 1, -1, -1):
-        run = np.where(occ[k], run + 1, 0).astype(np.int16)
-        up[k] = run
-    run = np.zeros(occ.shape[1:], dtype=np.int16)
-    for k in range(n_layers):
-        run = np.where(occ[k], run + 1, 0).astype(np.int16)
-        down[k] = run
-    from costmodel.mesh.support import _dilate_layers
-
-    interior = occ & ~_dilate_layers(~occ, band_px) if band_px >= 0.5 else occ
-    solid = occ & ((up <= n_top) | (down <= n_bottom))
-    top = occ & (up == 1)
-    islands = np.zeros(n_layers)
-    structure = np.zeros((3, 3, 3), dtype=bool)
-    structure[1] = ndimage.generate_binary_structure(2, 1)
-    labels, n = ndimage.label(occ, structure=structure)
-    if n:
-        islands = islands_per_layer(labels)
-    if small_area_px > 0 and interior.any():
-        ilabels, n_in = ndimage.label(interior, structure=structure)
-        small = np.bincount(ilabels.ravel(), minlength=n_in + 1) < small_area_px
-        small[0] = False
-        solid |= small[ilabels]
-    return solid, top, interior, islands
+    # a voxel is sparse when the n_top layers above it and the n_bottom below it are all occupied
+    deep = np.ones_like(occ)
+    if n_top > 0:
+        deep[-1] = False
+        deep[:-1] = _layers_all(occ, n_top)[1:]
+    if n_bottom > 0:
+        below = np.zeros_like(occ)
+        if n_bottom < n_layers:
+            below[n_bottom:] = _layers_all(occ, n_bottom)[:n_layers - n_bottom]
+        deep &= below
+    solid = occ & ~deep
+    top = occ.copy()
+    top[:-1] &= ~occ[1:]
+    islands = islands_per_layer(occ, diagonal=False)
+    if small_area_px > 0:
+        interior = occ & ~_dilate_layers(~occ, band_px) if band_px >= 0.5 else occ
+        start, length, _layer, label, n = plane_components(interior, diagonal=False)
+        small = (np.bincount(label, weights=length, minlength=n) < small_area_px)[label]
+        start, length = start[small], length[small]  # paint the runs of the small regions
+        offset = np.repeat(start - (np.cumsum(length) - length), length)
+        solid.reshape(-1)[offset + np.arange(int(length.sum()))] = True
+    return solid, top, islands
 
 
 def _material_impl(r: LayerRaster, contour: np.ndarray, prof) -> ModelMaterial:
@@ -121,7 +129,7 @@ def _material_impl(r: LayerRaster, contour: np.ndarray, prof) -> ModelMaterial:
                 int(np.ceil(prof.bottom_solid_min_thickness_mm / prof.layer_height_mm - 1e-9)))
     n_per = max(int(prof.perimeters), 0)
     band_mm = (prof.external_perimeter_width_mm + max(n_per - 1, 0) * prof.extrusion_width_mm) if n_per else 0.0
-    solid, top, interior, islands = _solid_mask(occ, n_top, n_bot, prof.solid_infill_below_area_mm2 / px_area,
+    solid, top, islands = _solid_mask(occ, n_top, n_bot, prof.solid_infill_below_area_mm2 / px_area,
                                                 band_mm / r.pixel_mm)
     area = occ.sum(axis=(1, 2)) * px_area
     occ_px = np.maximum(occ.sum(axis=(1, 2)), 1)
