@@ -48,6 +48,7 @@ for _n in range(15, -1, -1):
     _CTZ16_FIRST[1 << _n:: 1 << (_n + 1)] = _n
 _BYTEMASK = np.array([(1 << (8 * n)) - 1 if n < 8 else (1 << 64) - 1 for n in range(9)], np.uint64)
 _POW10 = 10.0 ** np.arange(9)
+_ALIGN_SHIFT = np.array([(8 - n) * 8 & 63 for n in range(9)], np.uint64)  # n digits to the top of a word
 
 @dataclass
 class Tokens:
@@ -113,8 +114,8 @@ def _parse8(words: np.ndarray, ndig: np.ndarray) -> np.ndarray:
     words : (k,) uint64 — bytes already reduced to digit values 0..9.
     ndig : (k,) int — number of leading bytes that are digits.
     """
-    w = words & _BYTEMASK[ndig]
-    w = w << ((np.uint64(8) - ndig.astype(np.uint64)) * np.uint64(8) & np.uint64(63))
+    w = words & _BYTEMASK.take(ndig)
+    w <<= _ALIGN_SHIFT.take(ndig)
     w = ((w & np.uint64(0x0F0F0F0F0F0F0F0F)) * np.uint64(2561)) >> np.uint64(8)
     w = ((w & np.uint64(0x00FF00FF00FF00FF)) * np.uint64(6553601)) >> np.uint64(16)
     w = ((w & np.uint64(0x0000FFFF0000FFFF)) * np.uint64(42949672960001)) >> np.uint64(32)
@@ -146,7 +147,8 @@ def _digit_run(t: np.ndarray) -> np.ndarray:
     the top byte (bit k = byte k is not a digit), and a table gives the lowest set bit.
     """
     flags = (((t & _LOW7) + _ADD) | t) & _HIGH
-    return _CTZ8[((flags >> np.uint64(7)) * _GATHER_HIGH_BITS) >> np.uint64(56)]
+    # (an int64 index: numpy converts a uint64 index array element by element)
+    return _CTZ8.take((((flags >> np.uint64(7)) * _GATHER_HIGH_BITS) >> np.uint64(56)).view(np.int64))
 
 
 def parse_numbers(a: np.ndarray, pos: np.ndarray) -> np.ndarray:
@@ -203,32 +205,29 @@ def tokenize(buf: bytes, *, want: str = PARAMS) -> Tokens:
     return tok
 
 
-def _line_index(pos: np.ndarray, nl: np.ndarray) -> np.ndarray:
-    """``np.searchsorted(nl, pos)`` for sorted ``pos`` (k,) all <= ``nl[-1]``: the line of each byte
-    offset, from the count of offsets on each line (a search per line, not per offset)."""
-    upto = np.searchsorted(pos, nl, side="right")  # offsets on lines 0..i
-    per_line = np.empty(nl.size, np.int64)
-    per_line[0] = upto[0]
-    np.subtract(upto[1:], upto[:-1], out=per_line[1:])
-    return np.repeat(np.arange(nl.size), per_line)
-
-
 def _tokenize(buf: bytes, want: str):
     a = np.frombuffer(buf + b"\0" * _PAD, np.uint8)
     body = a[: len(buf)]
-    nl = np.flatnonzero(body == 10)
+    # one scan for the bytes that end words: newlines, blanks, comment starts (";", "(")
+    sep = np.flatnonzero((body == 10) | (body == 32) | (body == 59) | (body == 40))
+    kind = body.take(sep)
+    isnl = kind == 10
+    nl = sep.compress(isnl)
+    sep_lid = np.cumsum(isnl)  # the line of each separator (a newline ends its own line)
+    sep_lid -= isnl
     n = nl.size
     starts = np.empty(n, np.int64)
     if n:
         starts[0] = 0
         starts[1:] = nl[:-1] + 1
-    ends = nl.astype(np.int64)
-    # strip \r
-    cr = (ends > starts) & (a[np.maximum(ends - 1, 0)] == 13)
-    ends = ends - cr
+    if b"\r" in buf:  # strip \r
+        ends = nl - ((nl > starts) & (a.take(np.maximum(nl - 1, 0)) == 13))
+    else:
+        ends = nl.copy()
     code_ends = ends.copy()
-    sc = np.flatnonzero((body == 59) | (body == 40))
-    sc_lid = _line_index(sc, nl) if nl.size else np.zeros(0, np.int64)
+    iscom = (kind == 59) | (kind == 40)
+    sc = sep.compress(iscom)
+    sc_lid = sep_lid.compress(iscom)
     if sc.size:
         firsts = np.ones(sc.size, bool)
         firsts[1:] = sc_lid[1:] != sc_lid[:-1]
@@ -244,7 +243,8 @@ def _tokenize(buf: bytes, want: str):
                 break
             fnb[bl] += 1
     if n and b"\t" not in buf:
-        tok = _tokenize_spaced(buf, a, nl, starts, ends, code_ends, fnb, want)
+        blanks = np.flatnonzero(kind == 32)
+        tok = _tokenize_spaced(buf, a, nl, starts, ends, code_ends, fnb, want, sep, sep_lid, blanks)
         if tok is not None:
             return tok, a, sc, sc_lid
     if n and len(want) <= _FEW_MAX:
@@ -295,30 +295,56 @@ def _tokenize(buf: bytes, want: str):
     return Tokens(buf=buf, cmd=cmd, values=values, starts=starts, ends=ends, code_ends=code_ends), a, sc, sc_lid
 
 
-def _number_ends(a: np.ndarray, pos: np.ndarray, *, first: np.ndarray | None = None
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def _number_ends(a: np.ndarray, pos: np.ndarray, *, first: np.ndarray | None = None,
+                 word_ends: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`parse_numbers` that also returns where each number stops (the byte after its last
     digit, or after the sign / dot when there is no digit). Same arguments (``first``: the bytes
-    ``a[pos]`` when the caller has them); returns ``(values (k,) float64, ends (k,) int64)``."""
+    ``a[pos]`` when the caller has them; ``word_ends``: a byte offset at or after the end of each
+    number, e.g. the next blank, when the caller knows one); returns ``(values (k,) float64, ends
+    (k,) int64)``.
+
+    The fraction digits are read from the same 8-byte word as the integer part when they end
+    inside it (``106.093``; with ``word_ends`` also when they end exactly at its edge,
+    ``10.33097``); only the longer numbers read a second word."""
     if first is None:
-        first = a[pos]
+        first = a.take(pos)
     neg = first == 45
     pos = pos + (neg | (first == 43))
     u = _u64_view(a)
-    t1 = u[pos] - _ZEROS
+    w = u[pos]  # (not u.take: that copies all of the unaligned u first, 0.3 ms a call)
+    t1 = w - _ZEROS
     q1 = _digit_run(t1)
     after = pos + q1
-    hasdot = a[after] == 46
-    t2 = u[after + 1] - _ZEROS
-    q2 = _digit_run(t2) * hasdot
-    value = _parse8(t1, q1).astype(np.float64)
+    hasdot = a.take(after) == 46
+    # the bytes after the dot that are in w: 7 - q1 of them (none when q1 >= 7)
+    w >>= _FRACTION_SHIFT.take(q1)
+    w &= _FRACTION_KEEP.take(q1)
+    t2 = w - _ZEROS
+    q2 = _digit_run(t2)
+    q2 *= hasdot
+    unsure = q1 + q2 >= 7  # the run reaches the end of w (a dot always reads further)
+    if word_ends is not None:
+        unsure &= word_ends > pos + 8
+    unsure &= hasdot
+    if unsure.any():
+        k = np.flatnonzero(unsure)
+        t2k = u[after.take(k) + 1] - _ZEROS
+        t2[k] = t2k
+        q2[k] = _digit_run(t2k)
+    value = _parse8(t1, q1).view(np.int64).astype(np.float64)
     if hasdot.any():
-        value += _parse8(t2, q2).astype(np.float64) / _POW10[q2]
-    end = after + hasdot + q2
+        value += _parse8(t2, q2).view(np.int64).astype(np.float64) / _POW10.take(q2)
+    end = after + hasdot
+    end += q2
     bad = (q1 + q2 == 0) | (q1 == 8) | (q2 == 8)  # 8 digits: maybe more; the general path decides
     value[bad] = np.nan
     np.negative(value, out=value, where=neg)
-    return value, np.where(bad, -1, end)
+    end[bad] = -1
+    return value, end
+
+
+_FRACTION_SHIFT = np.array([min(8 * (q + 1), 63) for q in range(9)], np.uint64)
+_FRACTION_KEEP = np.array([(1 << 64) - 1 if q < 7 else 0 for q in range(9)], np.uint64)
 
 
 # bytes that may end a word: end of line, blank, comment, padding
@@ -329,23 +355,25 @@ _WORD_END[[0, 10, 13, 32, 40, 59]] = True
 _TEXT_COMMANDS = np.array([command_key("M", 117), command_key("M", 118)], np.int32)  # messages: free text
 
 
-def _tokenize_spaced(buf, a, nl, starts, ends, code_ends, fnb, want):
+def _tokenize_spaced(buf, a, nl, starts, ends, code_ends, fnb, want, sep, sep_lid, blanks):
     """:func:`tokenize` for G-code whose words are separated by single blanks (what slicers write):
-    the words are found from one scan for spaces, and every number must end at a blank, a comment or
-    the line end. None when a chunk does not look so (line numbers, packed words ``X1Y2``, 8-digit
-    numbers, checksums): the byte-by-byte paths handle those."""
+    the words are found from the scan for separators (``sep``: the offsets of every newline, blank,
+    ``;`` and ``(``, ``sep_lid`` their lines, ``blanks`` the indices of the blanks in ``sep``), and
+    every number must end at a blank, a comment or the line end. None when a chunk does not look so
+    (line numbers, packed words ``X1Y2``, 8-digit numbers, checksums): the byte-by-byte paths
+    handle those."""
     n = nl.size
     N = len(buf)
-    c0 = a[fnb]
+    c0 = a.take(fnb)
     up0 = c0 & np.uint8(0xDF)
     if (up0 == 78).any():  # 'N' line numbers
         return None
     has_code = fnb < code_ends
-    iscmd = ((up0 == 71) | (up0 == 77) | (up0 == 84)) & has_code & ((_CLASS[a[fnb + 1]] & _C_NUMSTART) != 0)
+    iscmd = ((up0 == 71) | (up0 == 77) | (up0 == 84)) & has_code & ((_CLASS.take(a.take(fnb + 1)) & _C_NUMSTART) != 0)
     cl = np.flatnonzero(iscmd)
-    first = fnb[cl] + 1
-    cv = a[first].astype(np.float64) - 48.0  # most commands have one digit: G0 G1 T0
-    longer = ~_WORD_END[a[first + 1]]
+    first = fnb.take(cl) + 1
+    cv = a.take(first).astype(np.float64) - 48.0  # most commands have one digit: G0 G1 T0
+    longer = ~_WORD_END.take(a.take(first + 1))
     if longer.any():
         more = np.flatnonzero(longer)
         cv[more], cend = _number_ends(a, first[more])
@@ -353,28 +381,29 @@ def _tokenize_spaced(buf, a, nl, starts, ends, code_ends, fnb, want):
             return None
     okc = (cv >= 0) & (cv < 65536)
     cmd = np.full(n, -1, np.int32)
-    cl, cv = cl[okc], cv[okc]
-    cmd[cl] = (up0[cl].astype(np.int32) << 16) | cv.astype(np.int32)
+    if not okc.all():
+        cl, cv = cl[okc], cv[okc]
+    cmd[cl] = (up0.take(cl).astype(np.int32) << 16) | cv.astype(np.int32)
     cmd[has_code & (cmd < 0)] = -2
     values = np.full((len(PARAMS), n), np.nan)
-    body = a[:N]
-    L = np.flatnonzero(body == 32)
+    L = sep.take(blanks)
     L += 1  # a word starts after a blank
-    lid = _line_index(L, nl)
+    lid = sep_lid.take(blanks)
+    wend = sep.take(blanks + 1)  # and ends at the next separator
     lo = np.where(cmd >= 0, fnb, N)  # words follow the command, before any comment
-    inword = (L > lo[lid]) & (L < code_ends[lid])
-    head = a[L]
-    letter = (_CLASS[head] & _C_LETTER) != 0
-    junk = inword & ~letter & ~_WORD_END[head]  # "*71", "5Y2": a line the blank scan cannot read word by word
+    inword = (L > lo.take(lid)) & (L < code_ends.take(lid))
+    head = a.take(L)
+    letter = (_CLASS.take(head) & _C_LETTER) != 0
+    junk = inword & ~letter & ~_WORD_END.take(head)  # "*71", "5Y2": a line the blank scan cannot read word by word
     if junk.any() and not command_in(cmd[lid[junk]], _TEXT_COMMANDS).all():
         return None
-    nxt = a[L + 1]
-    keep = np.flatnonzero(inword & letter & ((_CLASS[nxt] & _C_NUMSTART) != 0))
-    L, lid, head = L[keep], lid[keep], head[keep]
-    v, vend = _number_ends(a, L + 1, first=nxt[keep])
-    if (vend < 0).any() or not _WORD_END[a[vend]].all():
+    nxt = a.take(L + 1)
+    keep = np.flatnonzero(inword & letter & ((_CLASS.take(nxt) & _C_NUMSTART) != 0))
+    L, lid, head, wend = L.take(keep), lid.take(keep), head.take(keep), wend.take(keep)
+    v, vend = _number_ends(a, L + 1, first=nxt.take(keep), word_ends=wend)
+    if not np.array_equal(vend, wend) and ((vend < 0).any() or not _WORD_END.take(a.take(vend)).all()):
         return None
-    flat = _letter_table(want)[head].astype(np.int64)
+    flat = _letter_table(want).take(head).astype(np.int64)
     if (flat < 0).any():
         sel = flat >= 0
         flat, lid, v = flat[sel], lid[sel], v[sel]
