@@ -212,15 +212,16 @@ def result_folders(folders, *, fingerprint: str | None, compare: str | None) -> 
 
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"(load average at start: {load:.1f} on {os.cpu_count()} cores)\n")
-    print("| result | triangles | alternatives | parts (per alternative) | export all (s) | cut (s) |")
-    print("|---|---|---|---|---|---|")
+    print("| result | triangles | alternatives | parts (per alternative) | export all (s) | CPU (s) | cut (s) |")
+    print("|---|---|---|---|---|---|---|")
     prints: dict = {}
-    total = 0.0
+    total = total_cpu = 0.0
     for folder in folders:
         result = read_result(folder)
         cands = [Path(result.input), Path(folder) / result.input, Path(folder).parent / result.input]
         mesh = load_shape(next((c for c in cands if c.exists()), cands[0])).mesh
         per_alt, t_all, t_cut = [], 0.0, 0.0
+        c0 = time.process_time()
         for alt in result.alternatives:
             t = time.perf_counter()
             res = export_all(mesh, alt.labels, result.origin, result.pitch, alt.ups, None, connectors="none",
@@ -228,7 +229,9 @@ def result_folders(folders, *, fingerprint: str | None, compare: str | None) -> 
             t_all += time.perf_counter() - t
             t_cut += res.stats["timing_s"]["cut"]
             per_alt.append(_fingerprint(res))
+        cpu = time.process_time() - c0
         total += t_all
+        total_cpu += cpu
         prints[str(folder)] = per_alt
         counts = "/".join(f"{len(p)}({alt.part_count})" for p, alt in zip(per_alt, result.alternatives))
         print(f"| {Path(folder).name} | {len(mesh.faces)} | {len(result.alternatives)} | {counts} | {t_all:.2f} | "

@@ -93,7 +93,7 @@ class InterfaceCache:
                 contact = shapely.intersection(union, other[2])
                 if contact.area <= min_area:
                     continue
-                pieces.append((p, sign, contact, sel[_shares(polys, contact) > min_area * 1e-3]))
+                pieces.append((p, sign, contact, sel[_shares(polys, union, contact, min_area * 1e-3)]))
             rec = _interface_record(part, y, pieces, self.frames) if pieces else None
             hit = self._records[key] = (part, other_part, rec)
         return hit[2]
@@ -125,18 +125,49 @@ def _part_regions(part: trimesh.Trimesh, planes: np.ndarray, frames: list, tol_m
             m = (pl == p) & (sg == sign)
             if m.any():
                 polys = _triangles_2d(tri[hit[m]], frames[p])
-                mine[(int(p), sign)] = (cut[m], polys, shapely.union_all(polys))
+                mine[(int(p), sign)] = (cut[m], polys, _union(polys))
     return mine
 
 
-def _shares(polys: np.ndarray, contact) -> np.ndarray:
-    """Area of each triangle (shapely polygons) inside ``contact``; 0 for those that miss it."""
-    shapely.prepare(contact)
-    share = np.zeros(len(polys))
-    near = shapely.intersects(contact, polys)
-    if near.any():
-        share[near] = shapely.area(shapely.intersection(polys[near], contact))
-    return share
+def _union(polys: np.ndarray):
+    """The union of triangles that tile a region (a part's faces on one plane, facing one way).
+
+    Such triangles do not overlap, so the (much faster) coverage union applies; it is checked by its
+    area (a valid coverage keeps the sum of the triangles' areas) and the general union used otherwise.
+    """
+    areas = shapely.area(polys)
+    try:
+        union = shapely.coverage_union_all(polys)
+    except shapely.errors.GEOSException:
+        union = None
+    total = float(areas.sum())
+    if union is None or not union.is_valid or abs(union.area - total) > 1e-9 * max(total, 1e-300):
+        return shapely.union_all(polys)
+    return union
+
+
+def _shares(polys: np.ndarray, region, contact, eps: float) -> np.ndarray:
+    """Which triangles (shapely polygons tiling ``region``) overlap ``contact`` (a part of ``region``) by
+    more than ``eps`` of area: (t,) bool.
+
+    A triangle loses at most ``region.area - contact.area`` to the part of the region outside the
+    contact, so most are decided by their own area; only the rest are intersected with the contact.
+    """
+    areas = shapely.area(polys)
+    slack = 1e-9 * max(float(region.area), 1e-300)
+    deficit = max(float(region.area) - float(contact.area), 0.0) + slack
+    sure = areas - deficit > eps * (1 + 1e-9) + slack
+    never = areas < eps * (1 - 1e-9)
+    todo = ~sure & ~never
+    out = sure.copy()
+    if todo.any():
+        shapely.prepare(contact)
+        idx = np.flatnonzero(todo)
+        near = shapely.intersects(contact, polys[idx])
+        idx = idx[near]
+        if len(idx):
+            out[idx] = shapely.area(shapely.intersection(polys[idx], contact)) > eps
+    return out
 
 
 def plane_frame(plane: np.ndarray) -> np.ndarray:
