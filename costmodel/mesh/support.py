@@ -239,6 +239,41 @@ def _dilate_some(mask: np.ndarray, layers: np.ndarray, radius_px: float) -> np.n
     return out
 
 
+def _support_box(contact: np.ndarray, n_top_gap: int, r: LayerRaster, prof, grid: bool):
+    """Where support can be: layers ``0 .. n_box - 1`` under the highest projecting contact (contacts at
+    layer ``k`` project from layer ``k - 1 - n_top_gap`` down) and the rows / columns of their footprint,
+    widened to whole grid cells (``grid``) and by a margin for the first-layer flange, the outline and
+    8-neighbour islands. Returns ``(n_box, (y0, y1), (x0, x1))``; n_box = 0 when nothing projects."""
+    n_layers, ny, nx = contact.shape
+    proj = contact[1 + n_top_gap:]
+    layers = np.flatnonzero(proj.any(axis=(1, 2)))
+    if len(layers) == 0:
+        return 0, (0, 0), (0, 0)
+    foot = proj[layers[0]:layers[-1] + 1].any(axis=0)
+    ys = np.flatnonzero(foot.any(axis=1))
+    xs = np.flatnonzero(foot.any(axis=0))
+    (y0, y1), (x0, x1) = (ys[0], ys[-1] + 1), (xs[0], xs[-1] + 1)
+    if grid:
+        cy, cx = _grid_cells(ny, r.pixel_mm, prof), _grid_cells(nx, r.pixel_mm, prof)
+        y0, y1 = np.searchsorted(cy, cy[y0]), np.searchsorted(cy, cy[y1 - 1], side="right")
+        x0, x1 = np.searchsorted(cx, cx[x0]), np.searchsorted(cx, cx[x1 - 1], side="right")
+    margin = 2 + (int(np.floor(FIRST_LAYER_EXPANSION_MM / r.pixel_mm)) if FIRST_LAYER_EXPANSION_MM > 0 else 0)
+    return (int(layers[-1]) + 1, (max(int(y0) - margin, 0), min(int(y1) + margin, ny)),
+            (max(int(x0) - margin, 0), min(int(x1) + margin, nx)))
+
+
+def _layer_window_any(mask: np.ndarray, lo: int, hi: int, n_out: int) -> np.ndarray:
+    """``out[j] = mask[j + lo : j + hi + 1].any()`` per pixel over the layers that exist (lo <= hi),
+    for ``j < n_out``. mask : (L, ny, nx) bool. Returns (n_out, ny, nx) bool."""
+    n_layers = mask.shape[0]
+    out = np.zeros((n_out,) + mask.shape[1:], dtype=bool)
+    for t in range(lo, hi + 1):
+        j0, j1 = max(0, -t), min(n_out, n_layers - t)  # out[j] |= mask[j + t]
+        if j0 < j1:
+            out[j0:j1] |= mask[j0 + t:j1 + t]
+    return out
+
+
 def _support_impl(r: LayerRaster, prof) -> SupportResult:
     occ, over = r.occupied, r.overhang
     p = r.pixel_mm
@@ -252,10 +287,6 @@ def _support_impl(r: LayerRaster, prof) -> SupportResult:
     extra_bot_mm = n_bot_gap * h_nom - bot_gap_mm
     n_int_top = max(int(prof.support_interface_layers), 0)
     n_int_bot = max(int(prof.support_bottom_interface_layers_effective), 0)
-    clear = _dilate_layers(occ, prof.support_xy_gap_mm / p)
-    # air over model tops
-    for i in range(1, min(n_bot_gap, n_layers - 1) + 1):
-        clear[i:] |= occ[:-i]
     if not prof.support_bridges and over.any():
         over = over & ~bridged(over, occ)
     contact = over
@@ -263,41 +294,45 @@ def _support_impl(r: LayerRaster, prof) -> SupportResult:
         step_mm = h_nom / np.tan(np.radians(max(prof.effective_threshold_deg, 1e-3)))
         ks = np.nonzero(over.any(axis=(1, 2)))[0]
         ks = ks[ks >= 1]
-        below = np.zeros_like(occ)
-        below[ks] = _dilate_layers(occ[ks - 1], min(step_mm, prof.support_xy_gap_mm) / p)
-        grown = _dilate_some(over, ks, CONTACT_MARGIN_MM / p)
-        contact = over | (grown & ~below)
-    # top-down projection of contacts
-    support = np.zeros_like(occ)
-    top_iface = np.zeros_like(occ)
-    first_contact = np.zeros_like(occ)
-    carry = np.zeros((ny, nx), dtype=bool)
-    age = np.full((ny, nx), 1 << 20, dtype=np.int64)
-    for j in range(n_layers - 1, -1, -1):
+        below = _dilate_layers(occ[ks - 1], min(step_mm, prof.support_xy_gap_mm) / p)
+        contact = over.copy()
+        contact[ks] |= _dilate_layers(over[ks], CONTACT_MARGIN_MM / p) & ~below
+    # everything below happens inside the box that can hold support (nothing outside it)
+    grid = GRID_SNAP and prof.support_style == "grid"
+    n_box, (y0, y1), (x0, x1) = _support_box(contact, n_top_gap, r, prof, grid)
+    box = (slice(0, n_box), slice(y0, y1), slice(x0, x1))
+    occ_b = np.ascontiguousarray(occ[box])
+    # clearance: the model grown by the xy gap (cropped with the dilation's reach), air over model tops
+    reach = max(int(np.floor(prof.support_xy_gap_mm / p)), 1)
+    ya, xa = max(y0 - reach, 0), max(x0 - reach, 0)
+    clear = _dilate_layers(occ[:n_box, ya:min(y1 + reach, ny), xa:min(x1 + reach, nx)],
+                           prof.support_xy_gap_mm / p)[:, y0 - ya:y1 - ya, x0 - xa:x1 - xa]
+    for i in range(1, min(n_bot_gap, n_box - 1) + 1):
+        clear[i:] |= occ_b[:n_box - i]
+    # top-down projection of contacts: contact at layer k carries down from layer k - 1 - n_top_gap
+    shape_b = (n_box, y1 - y0, x1 - x0)
+    contact_b = contact[:, y0:y1, x0:x1]
+    carry = np.zeros(shape_b, dtype=bool)
+    free = ~occ_b
+    column = np.zeros(shape_b[1:], dtype=bool)
+    for j in range(n_box - 1, -1, -1):
         k = j + 1 + n_top_gap
         if k < n_layers:
-            carry = carry | contact[k]
-            age = np.where(contact[k], 0, age + 1)  # any contact above renews the interface
-        else:
-            age = age + 1
-        carry &= ~occ[j]
-        support[j] = carry & ~clear[j]
-        top_iface[j] = support[j] & (age < n_int_top)
-        first_contact[j] = support[j] & (age == 0)
-    # bottom: distance (layers) down to the model; inf over the bed
-    land = np.full((ny, nx), 1 << 20, dtype=np.int64)
-    bot_iface = np.zeros_like(occ)
-    on_model = np.zeros_like(occ)
-    landing = np.zeros_like(occ)
-    for j in range(n_layers):
-        land = np.where(occ[j], 0, land + 1)
-        on_model[j] = land < (1 << 19)
-        bot_iface[j] = support[j] & (land <= n_bot_gap + n_int_bot)
-        landing[j] = support[j] & (land == n_bot_gap + 1)
+            column |= contact_b[k]
+        column &= free[j]
+        carry[j] = column
+    support = carry & ~clear
+    # interfaces: a contact within n_int_top layers above; the model within the bottom gap + interface
+    top_iface = support & _layer_window_any(contact_b, 1 + n_top_gap, n_top_gap + n_int_top, n_box)
+    first_contact = support & _layer_window_any(contact_b, 1 + n_top_gap, 1 + n_top_gap, n_box)
+    bot_iface = support & _layer_window_any(occ_b, -(n_bot_gap + n_int_bot), 0, n_box)
+    landing = support & _layer_window_any(occ_b, -(n_bot_gap + 1), -(n_bot_gap + 1), n_box) \
+        & ~_layer_window_any(occ_b, -n_bot_gap, 0, n_box)
     if prof.support_on_build_plate_only:
         # keep only columns that reach down to the bed without meeting the model
-        ok = support[0].copy()
-        for j in range(1, n_layers):
+        on_model = np.logical_or.accumulate(occ_b, axis=0) if n_box else occ_b
+        ok = support[0].copy() if n_box else None
+        for j in range(1, n_box):
             prev_support = support[j - 1] | ok
             ok = support[j] & (ok | (~prev_support & ~on_model[j]))
             support[j] = ok
@@ -305,17 +340,23 @@ def _support_impl(r: LayerRaster, prof) -> SupportResult:
         bot_iface &= support
     iface = (top_iface | bot_iface) & support
     base = support & ~iface
-    if GRID_SNAP and prof.support_style == "grid" and base.any():
-        base = _snap_to_grid(base, clear | iface | occ, r, prof)
-    if FIRST_LAYER_EXPANSION_MM > 0 and support[0].any():
+    if grid and base.any():
+        base = _snap_to_grid(base, clear | iface | occ_b, r, prof, y0, x0)
+    if FIRST_LAYER_EXPANSION_MM > 0 and n_box and support[0].any():
         grown0 = _dilate_layers((base[0] | iface[0])[None], FIRST_LAYER_EXPANSION_MM / p)[0] & ~clear[0]
         base[0] = grown0 & ~iface[0]
     px_area = p * p
-    base_area = base.sum(axis=(1, 2)) * px_area
-    iface_area = iface.sum(axis=(1, 2)) * px_area
+
+    def per_layer(values, dtype=np.int64):  # (n_box,) -> (n_layers,), zero above the box
+        out = np.zeros(n_layers, dtype=dtype)
+        out[:n_box] = values
+        return out
+
+    base_area = per_layer(base.sum(axis=(1, 2))) * px_area
+    iface_area = per_layer(iface.sum(axis=(1, 2))) * px_area
     sheath = np.zeros(n_layers)
     if prof.support_with_sheath:
-        sheath = boundary_length_mm(base, p)
+        sheath = per_layer(boundary_length_mm(base, p), np.float64)
         sheath[0] = 0.0
     h = r.thickness
     width = np.full(n_layers, prof.support_extrusion_width_mm)
@@ -328,11 +369,11 @@ def _support_impl(r: LayerRaster, prof) -> SupportResult:
     line_area = base_area * base_density + iface_area * iface_density  # area covered by lines
     volume = h * (line_area + sheath * fs)
     # the thin contact layers that take up what the whole-layer gaps leave over
-    volume += (extra_top_mm * first_contact.sum(axis=(1, 2)) + extra_bot_mm * landing.sum(axis=(1, 2))) \
-        * px_area * iface_density
+    volume += (extra_top_mm * per_layer(first_contact.sum(axis=(1, 2)))
+               + extra_bot_mm * per_layer(landing.sum(axis=(1, 2)))) * px_area * iface_density
     path = line_area / fs + sheath
     iface_path = iface_area * iface_density / fs
-    islands = islands_per_layer(base | iface, diagonal=True)
+    islands = per_layer(islands_per_layer(base | iface, diagonal=True), np.float64)
     return SupportResult(base_area, iface_area, sheath, volume, float(base_area[0] + iface_area[0]),
                          float(contact.sum() * px_area), path, iface_path, iface_path * fs * h, islands)
 
@@ -392,18 +433,35 @@ def boundary_length_mm(mask: np.ndarray, pixel_mm: float) -> np.ndarray:
     return 0.5 * (edges + rim) * pixel_mm
 
 
-def _snap_to_grid(base: np.ndarray, blocked: np.ndarray, r: LayerRaster, prof) -> np.ndarray:
-    """Grow each layer's base support to whole grid cells (PrusaSlicer's grid style), minus ``blocked``."""
-    p = r.pixel_mm
-    n_layers, ny, nx = base.shape
+def _grid_cells(n_px: int, pixel_mm: float, prof) -> np.ndarray:
+    """Support grid cell (cell = support spacing + line spacing) of each of ``n_px`` pixels along an axis
+    of the raster: (n_px,) int64, non-decreasing."""
     cell_mm = prof.support_spacing_mm + float(flow_spacing_mm(prof.support_extrusion_width_mm, prof.layer_height_mm))
-    cx = np.floor(np.arange(nx) * p / cell_mm).astype(np.int64)
-    cy = np.floor(np.arange(ny) * p / cell_mm).astype(np.int64)
-    x_starts = np.flatnonzero(np.diff(cx, prepend=-1))
+    return np.floor(np.arange(n_px) * pixel_mm / cell_mm).astype(np.int64)
+
+
+def _snap_to_grid(base: np.ndarray, blocked: np.ndarray, r: LayerRaster, prof, y0: int = 0, x0: int = 0):
+    """Grow each layer of ``base`` (L, ny, nx) bool to whole grid cells of the raster (PrusaSlicer's grid
+    style), minus ``blocked`` (L, ny, nx) bool. The arrays are the raster's rows from ``y0`` and columns
+    from ``x0``; cells they cut hold no base. Returns (L, ny, nx) bool."""
+    n_layers, ny, nx = base.shape
+    full_y, full_x = r.occupied.shape[1:]
+    cy = _grid_cells(full_y, r.pixel_mm, prof)
+    cx = _grid_cells(full_x, r.pixel_mm, prof)
+    size_y = np.bincount(cy)[cy[y0:y0 + ny]]  # pixels of each row's / column's whole cell
+    size_x = np.bincount(cx)[cx[x0:x0 + nx]]
+    cy, cx = cy[y0:y0 + ny], cx[x0:x0 + nx]
     y_starts = np.flatnonzero(np.diff(cy, prepend=-1))
-    counts = np.add.reduceat(base.view(np.uint8), x_starts, axis=2, dtype=np.int32)
-    counts = np.add.reduceat(counts, y_starts, axis=1)
-    size = np.outer(np.diff(np.append(y_starts, ny)), np.diff(np.append(x_starts, nx)))
-    hit = counts >= np.maximum(GRID_MIN_COVERAGE * size[None], 1)
-    snapped = hit[:, cy][:, :, cx]  # (L, ny, nx)
-    return snapped & ~blocked
+    x_starts = np.flatnonzero(np.diff(cx, prepend=-1))
+    if GRID_MIN_COVERAGE > 0:
+        counts = np.add.reduceat(base.view(np.uint8), y_starts, axis=1, dtype=np.int32)
+        counts = np.add.reduceat(counts, x_starts, axis=2)
+        size = np.outer(size_y[y_starts], size_x[x_starts])
+        hit = counts >= np.maximum(GRID_MIN_COVERAGE * size[None], 1)
+    else:  # any pixel
+        hit = np.logical_or.reduceat(base, y_starts, axis=1)
+        hit = np.logical_or.reduceat(hit, x_starts, axis=2)
+    snapped = np.repeat(np.repeat(hit, np.diff(np.append(y_starts, ny)), axis=1),
+                        np.diff(np.append(x_starts, nx)), axis=2)  # (L, ny, nx)
+    snapped &= ~blocked
+    return snapped
