@@ -155,7 +155,7 @@ class _Evaluator:
             self.feature = int(feat_ids[-1])
         # snapshot index of each row (0 = the state at the chunk start)
         s = markers_before(snap_lines[1:], rows) if snap_lines.size > 1 else np.zeros(rows.size, np.int64)
-        self._moves(tok, rows, cmd[rows], snaps, s, feat, layer, syncs)
+        self._moves(tok, rows, cmd.take(rows), snaps, s, feat, layer, syncs)
 
     def _layers(self, layer_lines, rows):
         """Layer index of each row (line index); a marker with no move since the previous one is
@@ -207,19 +207,19 @@ class _Evaluator:
         if self.planner is None:
             return
         # feedrate (mm/min, modal across G0/G1/G2/G3)
-        f = tok.values[_COL["F"], rows]
+        f = tok.values[_COL["F"]].take(rows)
         if not unit:
             f = f * scale
         feed = ffill(f, (f > 0) & (rcmd != G92), self.feed)  # NaN compares False
         self.feed = float(feed[-1])
         blocks, idx = self._blocks(tok, rows, rcmd, state, scale, newpos, delta, feed, extr, feat, layer)
-        self._plan(blocks, rows[idx], feat[idx], syncs)
+        self._plan(blocks, rows.take(idx), feat.take(idx), syncs)
 
     def _positions(self, tok, rows, rcmd, state, scale):
         """(4, nr) logical positions and displacements of the motion rows (see :mod:`.positions`)."""
         is92 = rcmd == G92
         is28 = rcmd == G28
-        vals = tok.values[:4][:, rows]  # X Y Z E words of the motion rows, (4, nr)
+        vals = tok.values[:4].take(rows, axis=1)  # X Y Z E words of the motion rows, (4, nr)
         if not (np.ndim(scale) == 0 and scale == 1.0):
             vals = vals * scale
         none_given = None
@@ -243,9 +243,9 @@ class _Evaluator:
         xyz = (dx != 0) | (dy != 0) | (dz != 0)
         idx = np.flatnonzero((rcmd != G92) & (xyz | (de != 0)))
         self.moves += idx.size
-        d = delta[:, idx].T  # (m, 4) with contiguous columns
-        xyz = xyz[idx]
-        rc = rcmd[idx]
+        d = delta.take(idx, axis=1).T  # (m, 4) with contiguous columns
+        xyz = xyz.take(idx)
+        rc = rcmd.take(idx)
         is_arc = (rc == G2) | (rc == G3)
         if is_arc.any():
             sc = np.broadcast_to(scale, rows.shape)[idx]
@@ -257,19 +257,19 @@ class _Evaluator:
         # kind of move: 0 print (or a move without extrusion along z), 1 travel, 2 E only
         travel = xyz & ~(d[:, 3] > 0)
         kind = travel.view(np.int8) + 2 * (~xyz).view(np.int8)
-        fmm = feed[idx] * (state.moves("speed_factor", idx) / 60.0)
+        fmm = feed.take(idx) * (state.moves("speed_factor", idx) / 60.0)
         min_feed, min_travel = state.moves("min_feed", idx), state.moves("min_travel_feed", idx)
         if np.any(min_feed) or np.any(min_travel):
             fmm = np.maximum(fmm, _pick(kind, (min_feed, min_travel, min_feed)))
         accel = _pick(kind, (state.moves("accel", idx), state.moves("travel_accel", idx),
                              state.moves("retract_accel", idx)))
-        fi = feat[idx]
-        keep = (extr[idx] > 0) | (fi == CUSTOM)  # a move that does not extrude is travel
+        fi = feat.take(idx)
+        keep = (extr.take(idx) > 0) | (fi == CUSTOM)  # a move that does not extrude is travel
         tfeat = fi * keep + TRAVEL * ~keep
         blocks = Blocks(delta_mm=d, feed_mm_s=fmm, accel_mm_s2=accel, max_feed_mm_s=state.moves("max_feed_x", idx, 4),
                         max_accel_mm_s2=state.moves("max_acc_x", idx, 4), jerk_mm_s=state.moves("jerk_x", idx, 4),
                         corner=np.broadcast_to(state.moves("corner", idx), idx.shape),
-                        labels=np.stack([tfeat, layer[idx]], axis=1))
+                        labels=np.stack([tfeat, layer.take(idx)], axis=1))
         return blocks, idx
 
     def _plan(self, blocks: Blocks, row_lines, row_feat, syncs) -> None:

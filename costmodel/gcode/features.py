@@ -121,12 +121,14 @@ def find_markers(buf: bytes, line_starts: np.ndarray, *, cura: bool = False, tok
         length = np.maximum(stop - start, 0)
         keys = np.stack([u[start + 8 * j] & _BYTEMASKS[np.clip(length - 8 * j, 0, 8)] for j in range(3)]
                         + [length.astype(np.uint64)], axis=1)
-        known: dict[tuple, int] = {}  # feature id by name key: only distinct names reach feature_id
+        # the distinct names (a few per chunk) reach feature_id; each marker takes its name's id
+        order = np.lexsort(keys.T)
+        ks = keys.take(order, axis=0)
+        new = np.ones(sel.size, bool)
+        new[1:] = (ks[1:] != ks[:-1]).any(axis=1)
+        heads = order.compress(new)
+        names = [feature_id(buf[int(start[i]):int(stop[i])].strip()) for i in heads.tolist()]
         out = np.empty(sel.size, np.int64)
-        for i, key in enumerate(map(tuple, keys.tolist())):
-            fid = known.get(key)
-            if fid is None:
-                fid = known[key] = feature_id(buf[int(start[i]):int(stop[i])].strip())
-            out[i] = fid
+        out[order] = np.asarray(names, np.int64).take(np.cumsum(new) - 1)
         ids[sel] = out
     return line[fpos], ids, layer_lines

@@ -19,12 +19,26 @@ def ffill(values: np.ndarray, mask: np.ndarray, start: float) -> np.ndarray:
     values : (n,) float; mask : (n,) bool. Returns (n,) float.
     """
     n = values.shape[0]
+    holes = np.flatnonzero(~mask)
+    if holes.size * 3 < n:  # mostly given (X, Y, E words): fill the holes from the row before each run
+        out = values.copy()
+        if holes.size:
+            run = np.ones(holes.size, bool)
+            np.not_equal(holes[1:], holes[:-1] + 1, out=run[1:])
+            src = holes.compress(run)  # the first hole of each run ...
+            src -= 1  # ... is filled from the row before it (-1: from start)
+            src = src.take(np.cumsum(run) - 1)
+            fill = out.take(np.maximum(src, 0))
+            if src[0] < 0:
+                fill[src < 0] = start
+            out[holes] = fill
+        return out
     padded = np.empty(n + 1)
     padded[0] = start
     padded[1:] = values
     idx = np.arange(1, n + 1) * mask
     np.maximum.accumulate(idx, out=idx)
-    return padded[idx]
+    return padded.take(idx)
 
 
 def _running_sum_with_resets(d: np.ndarray, reset_rows: np.ndarray, reset_vals: np.ndarray, start: float):
