@@ -99,19 +99,15 @@ def components(man: Manifold, *, drop_below_mm3: float = 0.0) -> list[Manifold]:
 
 
 def _face_components(faces: np.ndarray, nv: int):
-    """Connected components of faces through shared vertices: (count, (nf,) label)."""
-    nf = len(faces)
-    rows = np.repeat(np.arange(nf), 3)
-    g = coo_matrix((np.ones(3 * nf, dtype=np.int8), (rows, faces.reshape(-1))), shape=(nf, nv)).tocsr()
-    # Faces connect through vertices: components of the bipartite face-vertex graph.
-    n, lab = connected_components(_bipartite(g), directed=False)
-    return _relabel(lab[:nf])
+    """Connected components of faces through shared vertices: (count, (nf,) label).
 
-
-def _bipartite(fv):
-    from scipy.sparse import bmat
-
-    return bmat([[None, fv], [fv.T, None]]).tocsr()
+    Faces connect through vertices: the components of the graph of the faces' edges on the vertices,
+    each face taking its first vertex's component.
+    """
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]]])
+    g = coo_matrix((np.ones(len(e), dtype=np.int8), (e[:, 0], e[:, 1])), shape=(nv, nv))
+    _, lab = connected_components(g, directed=False)
+    return _relabel(lab[faces[:, 0]])
 
 
 def _relabel(lab):
