@@ -6,6 +6,12 @@ cover), minimise ``sum_c waste_c x_c`` — i.e. maximise the material saving of 
 count, optimally (or the best found within the time limit, reported as ``feasible``). The paper
 enumerated all exact covers with Algorithm X and used Chvátal's greedy for overlapping covers; CP-SAT
 gives the optimum per part count directly in both cases.
+
+One solve first finds the fewest parts any cover needs (``minimise sum_c x_c``): part counts below it
+are not tried, since proving one by one that they have no cover was most of the solver's time; its
+cover starts the search at that part count. A cover that wastes nothing ends the loop (more parts
+cannot waste less). Blocks are ``AddExactlyOne`` / ``AddBoolOr`` constraints, which CP-SAT
+propagates natively (a linear ``sum == 1`` is slower to presolve).
 """
 from __future__ import annotations
 
@@ -52,26 +58,57 @@ def _solve_impl(members, waste, *, max_parts, mode, time_limit_s, seed, first_on
     p, B = members.shape
     covers: list[Cover] = []
     by_block = [np.flatnonzero(members[:, b]) for b in range(B)]
-    for l in range(1, min(max_parts, B) + 1):
-        model = cp_model.CpModel()
-        x = [model.NewBoolVar(f"x{c}") for c in range(p)]
-        for b in range(B):
-            terms = [x[c] for c in by_block[b]]
-            if mode is CoverMode.EXACT:
-                model.Add(sum(terms) == 1)
-            else:
-                model.Add(sum(terms) >= 1)
+    # the fewest parts first (one solve): no part count below it has a cover, so none is tried (proving
+    # that each has none was most of the time: a spool's 30 blocks, 948 candidates: 14 s of 14.4 s)
+    fewest = _fewest_parts(by_block, p, mode=mode, time_limit_s=time_limit_s, seed=seed)
+    if fewest is None:
+        return covers
+    lo, hint = fewest
+    for l in range(lo, min(max_parts, B) + 1):
+        model, x = _cover_model(by_block, p, mode)
         model.Add(sum(x) == l)
+        if l == int(hint.sum()):  # the fewest-parts cover is one with l parts: start from it
+            for v, h in zip(x, hint.tolist()):
+                model.AddHint(v, h)
         model.Minimize(sum(int(w) * v for w, v in zip(waste, x)))
-        solver = cp_model.CpSolver()
-        solver.parameters.max_time_in_seconds = float(time_limit_s)
-        solver.parameters.num_workers = 1  # deterministic: same seed, same result
-        solver.parameters.random_seed = int(seed)
-        status = solver.Solve(model)
+        solver, status = _solve(model, time_limit_s=time_limit_s, seed=seed)
         if status in (cp_model.OPTIMAL, cp_model.FEASIBLE):
             chosen = np.array([c for c in range(p) if solver.Value(x[c])], dtype=np.int64)
             covers.append(Cover(part_count=l, chosen=chosen, waste=int(waste[chosen].sum()),
                                 status="optimal" if status == cp_model.OPTIMAL else "feasible"))
-            if first_only:
-                break
+            if first_only or covers[-1].waste == 0 and status == cp_model.OPTIMAL:
+                break  # a cover that wastes nothing: more parts cannot waste less
     return covers
+
+
+def _cover_model(by_block, p: int, mode: CoverMode):
+    """Every block in exactly one (``exact``) / at least one (``overlap``) chosen candidate."""
+    model = cp_model.CpModel()
+    x = [model.NewBoolVar(f"x{c}") for c in range(p)]
+    for cands in by_block:
+        terms = [x[c] for c in cands]
+        if mode is CoverMode.EXACT:
+            model.AddExactlyOne(terms)
+        else:
+            model.AddBoolOr(terms)
+    return model, x
+
+
+def _solve(model, *, time_limit_s: float, seed: int):
+    solver = cp_model.CpSolver()
+    solver.parameters.max_time_in_seconds = float(time_limit_s)
+    solver.parameters.num_workers = 1  # deterministic: same seed, same result
+    solver.parameters.random_seed = int(seed)
+    return solver, solver.Solve(model)
+
+
+def _fewest_parts(by_block, p: int, *, mode: CoverMode, time_limit_s: float, seed: int):
+    """(lower bound on the part count of any cover, a cover as (p,) 0/1 — the fewest-parts one when proven
+    optimal), or None when there is no cover at all (or none found within the time limit)."""
+    model, x = _cover_model(by_block, p, mode)
+    model.Minimize(sum(x))
+    solver, status = _solve(model, time_limit_s=time_limit_s, seed=seed)
+    if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+        return None
+    hint = np.array([solver.Value(v) for v in x], dtype=np.int64)
+    return max(int(round(solver.BestObjectiveBound())), 1), hint
