@@ -125,3 +125,64 @@ def test_solid_mask_equals_column_run_reference():
         ref = _reference_solid(occ, *args)
         for g, r in zip(got, ref):
             assert g.dtype == r.dtype and np.array_equal(g, r), args
+
+
+def _reference_bridged(over: np.ndarray, occ: np.ndarray) -> np.ndarray:
+    """The original per-layer ``bridged`` (padded row runs, ``ndimage.label`` per layer)."""
+    def anchored_runs(o, anchor):
+        ny, nx = o.shape
+        pad = np.zeros((ny, nx + 2), dtype=bool)
+        pad[:, 1:-1] = o
+        apad = np.zeros((ny, nx + 2), dtype=bool)
+        apad[:, 1:-1] = anchor
+        d = np.diff(pad.astype(np.int8), axis=1)
+        rs, cs = np.nonzero(d == 1)
+        re_, ce = np.nonzero(d == -1)
+        ok = apad[rs, cs] & apad[re_, ce + 1]
+        out = np.zeros(ny * (nx + 2) + 1, dtype=np.int32)
+        np.add.at(out, rs[ok] * (nx + 2) + cs[ok] + 1, 1)
+        np.add.at(out, re_[ok] * (nx + 2) + ce[ok] + 1, -1)
+        return (np.cumsum(out[:-1]).reshape(ny, nx + 2)[:, 1:-1] > 0) & o
+
+    out = np.zeros_like(over)
+    for k in np.nonzero(over.any(axis=(1, 2)))[0]:
+        if k == 0:
+            continue
+        o = over[k]
+        anchor = occ[k - 1] & occ[k]
+        bx = anchored_runs(o, anchor)
+        by = anchored_runs(o.T, anchor.T).T
+        labels, n = ndimage.label(o, structure=ndimage.generate_binary_structure(2, 2))
+        cx = np.bincount(labels[bx], minlength=n + 1)
+        cy = np.bincount(labels[by], minlength=n + 1)
+        out[k] = np.where((cx >= cy)[labels], bx, by) & (labels > 0)
+    return out
+
+
+def test_bridged_equals_per_layer_reference():
+    for rng, over in _random_masks(17, 150):
+        occ = rng.random(over.shape) < rng.choice([0.2, 0.5, 0.8, 1.0])
+        assert np.array_equal(support.bridged(over, occ), _reference_bridged(over, occ))
+
+
+def test_segments_any_equals_reduceat():
+    for rng, mask in _random_masks(19, 60):
+        for axis in (1, 2):
+            n = mask.shape[axis]
+            starts = np.flatnonzero(np.r_[True, rng.random(n - 1) < rng.choice([0.1, 0.4, 1.0])])
+            assert np.array_equal(support._segments_any(mask, starts, n, axis),
+                                  np.logical_or.reduceat(mask, starts, axis=axis))
+
+
+def test_layer_counts_and_windows():
+    for rng, mask in _random_masks(23, 60):
+        assert np.array_equal(support.layer_counts(mask), mask.sum(axis=(1, 2)))
+        lo = int(rng.integers(-4, 4))
+        hi = lo + int(rng.integers(-1, 4))
+        n_out = int(rng.integers(0, mask.shape[0] + 1))
+        ref = np.zeros((n_out,) + mask.shape[1:], dtype=bool)
+        for j in range(n_out):
+            for t in range(lo, hi + 1):
+                if 0 <= j + t < mask.shape[0]:
+                    ref[j] |= mask[j + t]
+        assert np.array_equal(support._layer_window_any(mask, lo, hi, n_out), ref)

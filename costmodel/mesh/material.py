@@ -20,7 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from costmodel.mesh.slicer import LayerRaster
-from costmodel.mesh.support import SupportResult, _dilate_layers, flow_spacing_mm, islands_per_layer, plane_components
+from costmodel.mesh.support import (SupportResult, _dilate_layers, flow_spacing_mm, islands_per_layer, layer_counts,
+                                    plane_components)
 
 INFILL_FACTOR = 1.0  # sparse infill plastic per (area x h x density); calibrated structure, see RESULTS.md
 TRAVEL_PER_ISLAND_MM = 10.0  # mean travel to reach an island on a layer
@@ -131,10 +132,11 @@ def _material_impl(r: LayerRaster, contour: np.ndarray, prof) -> ModelMaterial:
     band_mm = (prof.external_perimeter_width_mm + max(n_per - 1, 0) * prof.extrusion_width_mm) if n_per else 0.0
     solid, top, islands = _solid_mask(occ, n_top, n_bot, prof.solid_infill_below_area_mm2 / px_area,
                                                 band_mm / r.pixel_mm)
-    area = occ.sum(axis=(1, 2)) * px_area
-    occ_px = np.maximum(occ.sum(axis=(1, 2)), 1)
-    solid_frac = solid.sum(axis=(1, 2)) / occ_px  # share of the layer that is solid
-    top_frac = top.sum(axis=(1, 2)) / occ_px
+    occ_count = layer_counts(occ)
+    area = occ_count * px_area
+    occ_px = np.maximum(occ_count, 1)
+    solid_frac = layer_counts(solid) / occ_px  # share of the layer that is solid
+    top_frac = layer_counts(top) / occ_px
     band = contour * (fs_ext + max(n_per - 1, 0) * fs) if n_per else np.zeros(n_layers)
     perim_area = np.minimum(band, area)
     inner = np.maximum(area - band, 0.0)

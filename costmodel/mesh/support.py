@@ -24,7 +24,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from costmodel.mesh.slicer import LayerRaster
 
@@ -177,37 +176,47 @@ def _dilate_layers(mask: np.ndarray, radius_px: float) -> np.ndarray:
 
 def _plane_runs(mask: np.ndarray):
     """Row runs of ``mask`` (L, ny, nx) bool: ``(start, end)``, each (R,) int64, the flat indices of the
-    first and last voxel of every maximal run of True along x, in C order."""
+    first and last voxel of every maximal run of True along x, in C order. From the flat changes, split
+    where a run would wrap from one row's end into the next row's start."""
     n_layers, ny, nx = mask.shape
     flat = mask.reshape(-1)
-    rows = mask.reshape(n_layers * ny, nx)
-    first = flat.copy()  # True with no True to its left in the row
-    np.logical_and(first[1:], ~flat[:-1], out=first[1:])
-    first.reshape(n_layers * ny, nx)[:, 0] = rows[:, 0]
-    last = flat.copy()  # True with no True to its right in the row
-    np.logical_and(last[:-1], ~flat[1:], out=last[:-1])
-    last.reshape(n_layers * ny, nx)[:, -1] = rows[:, -1]
-    return np.flatnonzero(first), np.flatnonzero(last)
+    change = np.flatnonzero(flat[1:] != flat[:-1])  # between change and change + 1
+    rising = flat[change + 1]
+    row_start = np.arange(nx, flat.size, nx)  # rows after the first
+    wrap = row_start[flat[row_start] & flat[row_start - 1]]  # a run continues across a row end
+    start = np.concatenate([change[rising] + 1, wrap, [0] if flat[0] else []]).astype(np.int64)
+    end = np.concatenate([change[~rising], wrap - 1, [flat.size - 1] if flat[-1] else []]).astype(np.int64)
+    start.sort()
+    end.sort()
+    return start, end
 
 
 def plane_components(mask: np.ndarray, *, diagonal: bool):
     """Connected components of each layer of ``mask`` (L, ny, nx) bool, in-plane only (4-neighbour, or
     8-neighbour with ``diagonal``; the components of ``ndimage.label`` with that 2D structure), found on
-    the row runs: runs in neighbouring rows of a layer that touch are joined (scipy csgraph).
+    the row runs (:func:`_run_components`).
 
     Returns ``(start, length, layer, label, n)``: per run (R,) int64 its first voxel's flat index, its
     length (voxels) and layer, its component (R,) int32 in ``0 .. n - 1``; ``n`` the number of components.
     """
+    n_layers, ny, nx = mask.shape
+    start, end = _plane_runs(mask) if mask.size else (np.zeros(0, np.int64), np.zeros(0, np.int64))
+    label, n = _run_components(start, end, ny, nx, diagonal=diagonal)
+    return start, end - start + 1, start // max(ny * nx, 1), label, n
+
+
+def _run_components(start: np.ndarray, end: np.ndarray, ny: int, nx: int, *, diagonal: bool):
+    """Components of row runs (``start``, ``end`` : (R,) int64 flat indices of the first and last voxel,
+    increasing, in a (L, ny, nx) raster): runs in neighbouring rows of a layer that overlap (``diagonal``:
+    or touch at a corner) are joined, with scipy csgraph. Returns ``(label (R,) int32, n)``."""
+    if len(start) == 0:
+        return np.zeros(0, dtype=np.int32), 0
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    n_layers, ny, nx = mask.shape
-    start, end = _plane_runs(mask) if mask.size else (np.zeros(0, np.int64), np.zeros(0, np.int64))
     row = start // nx  # layer * ny + y
     x0 = start - row * nx
     x1 = end - row * nx
-    if len(start) == 0:
-        return start, end - start + 1, row // max(ny, 1), np.zeros(0, dtype=np.int32), 0
     d = 1 if diagonal else 0
     key = nx + 2  # runs sorted by row * key + x (starts and ends alike)
     # runs of the next row that touch run i: ends >= x0 - d, starts <= x1 + d (a contiguous range)
@@ -219,7 +228,13 @@ def plane_components(mask: np.ndarray, *, diagonal: bool):
     j = np.repeat(lo - np.cumsum(count) + count, count) + np.arange(total)
     graph = coo_matrix((np.ones(total, dtype=np.int8), (i, j)), shape=(len(start),) * 2).tocsr()
     n, label = connected_components(graph, directed=False)
-    return start, end - start + 1, row // ny, label, int(n)
+    return label, int(n)
+
+
+def layer_counts(mask: np.ndarray) -> np.ndarray:
+    """True voxels of each layer of ``mask`` (L, ny, nx) bool: (L,) int64, ``mask.sum(axis=(1, 2))``
+    (a count per layer is several times faster than numpy's axis reduction)."""
+    return np.array([np.count_nonzero(layer) for layer in mask], dtype=np.int64).reshape(len(mask))
 
 
 def islands_per_layer(mask: np.ndarray, *, diagonal: bool) -> np.ndarray:
@@ -352,8 +367,8 @@ def _support_impl(r: LayerRaster, prof) -> SupportResult:
         out[:n_box] = values
         return out
 
-    base_area = per_layer(base.sum(axis=(1, 2))) * px_area
-    iface_area = per_layer(iface.sum(axis=(1, 2))) * px_area
+    base_area = per_layer(layer_counts(base)) * px_area
+    iface_area = per_layer(layer_counts(iface)) * px_area
     sheath = np.zeros(n_layers)
     if prof.support_with_sheath:
         sheath = per_layer(boundary_length_mm(base, p), np.float64)
@@ -369,8 +384,8 @@ def _support_impl(r: LayerRaster, prof) -> SupportResult:
     line_area = base_area * base_density + iface_area * iface_density  # area covered by lines
     volume = h * (line_area + sheath * fs)
     # the thin contact layers that take up what the whole-layer gaps leave over
-    volume += (extra_top_mm * per_layer(first_contact.sum(axis=(1, 2)))
-               + extra_bot_mm * per_layer(landing.sum(axis=(1, 2)))) * px_area * iface_density
+    volume += (extra_top_mm * per_layer(layer_counts(first_contact))
+               + extra_bot_mm * per_layer(layer_counts(landing))) * px_area * iface_density
     path = line_area / fs + sheath
     iface_path = iface_area * iface_density / fs
     islands = per_layer(islands_per_layer(base | iface, diagonal=True), np.float64)
@@ -378,44 +393,56 @@ def _support_impl(r: LayerRaster, prof) -> SupportResult:
                          float(contact.sum() * px_area), path, iface_path, iface_path * fs * h, islands)
 
 
-def _anchored_runs(o: np.ndarray, anchor: np.ndarray) -> np.ndarray:
-    """Pixels of ``o`` (ny, nx) on row runs whose both ends touch ``anchor`` (the straight bridge test)."""
-    ny, nx = o.shape
-    pad = np.zeros((ny, nx + 2), dtype=bool)
-    pad[:, 1:-1] = o
-    apad = np.zeros((ny, nx + 2), dtype=bool)
-    apad[:, 1:-1] = anchor
-    d = np.diff(pad.astype(np.int8), axis=1)  # +1 at run start (index s), -1 after run end (index e)
-    rs, cs = np.nonzero(d == 1)
-    re_, ce = np.nonzero(d == -1)  # same order: row-major, runs alternate start/end
-    ok = apad[rs, cs] & apad[re_, ce + 1]  # pixel before the start and after the end
-    out = np.zeros(ny * (nx + 2) + 1, dtype=np.int32)
-    np.add.at(out, rs[ok] * (nx + 2) + cs[ok] + 1, 1)
-    np.add.at(out, re_[ok] * (nx + 2) + ce[ok] + 1, -1)
-    return (np.cumsum(out[:-1]).reshape(ny, nx + 2)[:, 1:-1] > 0) & o
+def _index_runs(idx: np.ndarray, line: int):
+    """Runs of consecutive flat indices in ``idx`` (R,) int64 (increasing) that stay on one line of
+    ``line`` voxels. Returns ``(run, first, last)``: the run of each entry (R,), and per run the
+    positions in ``idx`` of its first and last entry."""
+    brk = np.ones(len(idx), dtype=bool)
+    brk[1:] = (np.diff(idx) != 1) | (idx[1:] % line == 0)
+    first = np.flatnonzero(brk)
+    last = np.append(first[1:] - 1, len(idx) - 1)
+    return np.cumsum(brk) - 1, first, last
 
 
 def bridged(over: np.ndarray, occ: np.ndarray) -> np.ndarray:
     """Overhang pixels a bridge carries (PrusaSlicer ``dont_support_bridges``): per connected overhang
-    region, the straight x or y runs anchored at both ends on the layer below, in the better direction.
+    region (8-neighbour, in its layer; none on layer 0), the straight x or y runs whose both end
+    neighbours are anchored (model on this layer and the one below), in the direction carrying more
+    pixels (x on ties). Works on the overhang pixels only (sparse).
 
     over, occ : (L, ny, nx) bool. Returns (L, ny, nx) bool.
     """
+    n_layers, ny, nx = over.shape
+    plane = ny * nx
     out = np.zeros_like(over)
-    for k in np.nonzero(over.any(axis=(1, 2)))[0]:
-        if k == 0:
-            continue
-        o = over[k]
-        anchor = occ[k - 1] & occ[k]
-        bx = _anchored_runs(o, anchor)
-        by = _anchored_runs(o.T, anchor.T).T
-        labels, n = ndimage.label(o, structure=ndimage.generate_binary_structure(2, 2))
-        if n == 0:
-            continue
-        cx = np.bincount(labels[bx], minlength=n + 1)
-        cy = np.bincount(labels[by], minlength=n + 1)
-        use_x = cx >= cy
-        out[k] = np.where(use_x[labels], bx, by) & (labels > 0)
+    idx = np.flatnonzero(over)
+    idx = idx[idx >= plane]
+    if len(idx) == 0:
+        return out
+    occ_flat = occ.reshape(-1)
+
+    def anchored(at, inside):  # model here and on the layer below, at flat indices ``at`` where ``inside``
+        at = np.where(inside, at, plane)
+        return inside & occ_flat[at] & occ_flat[at - plane]
+
+    # x runs
+    run_x, fx, lx = _index_runs(idx, nx)
+    ok_x = anchored(idx[fx] - 1, idx[fx] % nx > 0) & anchored(idx[lx] + 1, idx[lx] % nx < nx - 1)
+    bx = ok_x[run_x]
+    # y runs: the same pixels ordered by (layer, x, y)
+    layer = idx // plane
+    y, x = np.divmod(idx - layer * plane, nx)
+    order = np.argsort(layer * plane + x * ny + y)
+    run_y, fy, ly = _index_runs((layer * plane + x * ny + y)[order], ny)
+    fy, ly = order[fy], order[ly]  # positions in idx
+    ok_y = anchored(idx[fy] - nx, y[fy] > 0) & anchored(idx[ly] + nx, y[ly] < ny - 1)
+    by = np.empty(len(idx), dtype=bool)
+    by[order] = ok_y[run_y]
+    # per region, the better direction
+    label, n = _run_components(idx[fx], idx[lx], ny, nx, diagonal=True)
+    region = label[run_x]
+    use_x = np.bincount(region[bx], minlength=n) >= np.bincount(region[by], minlength=n)
+    out.reshape(-1)[idx[np.where(use_x[region], bx, by)]] = True
     return out
 
 
@@ -440,6 +467,26 @@ def _grid_cells(n_px: int, pixel_mm: float, prof) -> np.ndarray:
     return np.floor(np.arange(n_px) * pixel_mm / cell_mm).astype(np.int64)
 
 
+def _segments_any(a: np.ndarray, starts: np.ndarray, n: int, axis: int) -> np.ndarray:
+    """``np.logical_or.reduceat(a, starts, axis)`` for increasing ``starts`` (from 0) over an axis of length
+    ``n``: one gather of whole slices per offset within the segments (segments are a few pixels long).
+    a : (L, ny, nx) bool. Returns bool, ``len(starts)`` long along ``axis``."""
+    sizes = np.diff(np.append(starts, n))
+    take = [slice(None)] * a.ndim
+    take[axis] = starts
+    out = a[tuple(take)]
+    for d in range(1, int(sizes.max()) if len(sizes) else 0):
+        rows = np.flatnonzero(sizes > d)
+        take[axis] = starts[rows] + d
+        if len(rows) == len(starts):
+            out |= a[tuple(take)]
+        else:
+            put = [slice(None)] * a.ndim
+            put[axis] = rows
+            out[tuple(put)] |= a[tuple(take)]
+    return out
+
+
 def _snap_to_grid(base: np.ndarray, blocked: np.ndarray, r: LayerRaster, prof, y0: int = 0, x0: int = 0):
     """Grow each layer of ``base`` (L, ny, nx) bool to whole grid cells of the raster (PrusaSlicer's grid
     style), minus ``blocked`` (L, ny, nx) bool. The arrays are the raster's rows from ``y0`` and columns
@@ -459,9 +506,9 @@ def _snap_to_grid(base: np.ndarray, blocked: np.ndarray, r: LayerRaster, prof, y
         size = np.outer(size_y[y_starts], size_x[x_starts])
         hit = counts >= np.maximum(GRID_MIN_COVERAGE * size[None], 1)
     else:  # any pixel
-        hit = np.logical_or.reduceat(base, y_starts, axis=1)
-        hit = np.logical_or.reduceat(hit, x_starts, axis=2)
-    snapped = np.repeat(np.repeat(hit, np.diff(np.append(y_starts, ny)), axis=1),
-                        np.diff(np.append(x_starts, nx)), axis=2)  # (L, ny, nx)
+        hit = _segments_any(base, y_starts, ny, axis=1)
+        hit = _segments_any(hit, x_starts, nx, axis=2)
+    hit = np.take(hit, np.cumsum(np.diff(cx, prepend=cx[0])), axis=2)  # (L, n_cells_y, nx)
+    snapped = np.repeat(hit, np.diff(np.append(y_starts, ny)), axis=1)  # (L, ny, nx): whole rows copied
     snapped &= ~blocked
     return snapped
