@@ -115,10 +115,15 @@ def _parse8(words: np.ndarray, ndig: np.ndarray) -> np.ndarray:
     ndig : (k,) int — number of leading bytes that are digits.
     """
     w = words & _BYTEMASK.take(ndig)
-    w <<= _ALIGN_SHIFT.take(ndig)
-    w = ((w & np.uint64(0x0F0F0F0F0F0F0F0F)) * np.uint64(2561)) >> np.uint64(8)
-    w = ((w & np.uint64(0x00FF00FF00FF00FF)) * np.uint64(6553601)) >> np.uint64(16)
-    w = ((w & np.uint64(0x0000FFFF0000FFFF)) * np.uint64(42949672960001)) >> np.uint64(32)
+    w <<= _ALIGN_SHIFT.take(ndig)  # the digits at the top, zeros below: every byte is 0..9
+    w *= np.uint64(2561)  # pairs of digits in 16-bit lanes (no 0x0F mask needed: bytes are < 16)
+    w >>= np.uint64(8)
+    w &= np.uint64(0x00FF00FF00FF00FF)
+    w *= np.uint64(6553601)
+    w >>= np.uint64(16)
+    w &= np.uint64(0x0000FFFF0000FFFF)
+    w *= np.uint64(42949672960001)
+    w >>= np.uint64(32)
     return w
 
 
@@ -303,48 +308,65 @@ def _number_ends(a: np.ndarray, pos: np.ndarray, *, first: np.ndarray | None = N
     number, e.g. the next blank, when the caller knows one); returns ``(values (k,) float64, ends
     (k,) int64)``.
 
-    The fraction digits are read from the same 8-byte word as the integer part when they end
-    inside it (``106.093``; with ``word_ends`` also when they end exactly at its edge,
-    ``10.33097``); only the longer numbers read a second word."""
+    One 8-byte word per number: XOR with ``'0'`` turns digits into 0..9 byte by byte (no borrow), the
+    bytes that are not digits become an 8-bit mask, and two table lookups give the integer run and
+    the fraction run after a dot (``106.093``; with ``word_ends`` also ``10.33097``, which ends at
+    the word's edge). Only numbers running past the word read a second word."""
     if first is None:
         first = a.take(pos)
     neg = first == 45
     pos = pos + (neg | (first == 43))
     u = _u64_view(a)
-    w = u[pos]  # (not u.take: that copies all of the unaligned u first, 0.3 ms a call)
-    t1 = w - _ZEROS
-    q1 = _digit_run(t1)
+    t1 = u[pos]  # (not u.take: that copies all of the unaligned u first, 0.3 ms a call)
+    t1 ^= _ZEROS
+    m8 = _nondigit_mask(t1)
+    q1 = _CTZ8.take(m8)
     after = pos + q1
     hasdot = a.take(after) == 46
-    # the bytes after the dot that are in w: 7 - q1 of them (none when q1 >= 7)
-    w >>= _FRACTION_SHIFT.take(q1)
-    w &= _FRACTION_KEEP.take(q1)
-    t2 = w - _ZEROS
-    q2 = _digit_run(t2)
+    # the digit run after the dot, inside the word (7 - q1 bytes; none when q1 >= 7)
+    q1_256 = q1 << 8
+    q2 = _FRACTION_RUN.take(q1_256 | m8)
     q2 *= hasdot
-    unsure = q1 + q2 >= 7  # the run reaches the end of w (a dot always reads further)
+    unsure = _FRACTION_ROOM.take(q1) == q2  # the run reaches the end of the word
     if word_ends is not None:
         unsure &= word_ends > pos + 8
     unsure &= hasdot
+    t2 = t1 >> _FRACTION_SHIFT.take(q1)
     if unsure.any():
         k = np.flatnonzero(unsure)
-        t2k = u[after.take(k) + 1] - _ZEROS
+        t2k = u[after.take(k) + 1]
+        t2k ^= _ZEROS
         t2[k] = t2k
-        q2[k] = _digit_run(t2k)
+        q2[k] = _CTZ8.take(_nondigit_mask(t2k))
     value = _parse8(t1, q1).view(np.int64).astype(np.float64)
     if hasdot.any():
         value += _parse8(t2, q2).view(np.int64).astype(np.float64) / _POW10.take(q2)
     end = after + hasdot
     end += q2
     bad = (q1 + q2 == 0) | (q1 == 8) | (q2 == 8)  # 8 digits: maybe more; the general path decides
-    value[bad] = np.nan
+    if bad.any():
+        value[bad] = np.nan
+        end[bad] = -1
     np.negative(value, out=value, where=neg)
-    end[bad] = -1
     return value, end
 
 
+def _nondigit_mask(t: np.ndarray) -> np.ndarray:
+    """Bit k set when byte k of ``t`` (bytes XOR ``'0'``: digits are 0..9) is not a digit; (k,) int64."""
+    flags = (((t & _LOW7) + _ADD) | t) & _HIGH
+    flags >>= np.uint64(7)
+    flags *= _GATHER_HIGH_BITS
+    flags >>= np.uint64(56)
+    return flags.view(np.int64)
+
+
+# by q1 (integer digits, 0..8) and the non-digit mask: the digits after byte q1 inside the word
+_FRACTION_ROOM = np.array([max(7 - q, 0) for q in range(9)], np.int64)
+_FRACTION_RUN = np.zeros(9 * 256, np.int64)
+for _q in range(9):
+    for _m in range(256):
+        _FRACTION_RUN[_q * 256 + _m] = min(_CTZ8[_m >> (_q + 1)] if _q < 7 else 0, max(7 - _q, 0))
 _FRACTION_SHIFT = np.array([min(8 * (q + 1), 63) for q in range(9)], np.uint64)
-_FRACTION_KEEP = np.array([(1 << 64) - 1 if q < 7 else 0 for q in range(9)], np.uint64)
 
 
 # bytes that may end a word: end of line, blank, comment, padding
