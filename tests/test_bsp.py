@@ -164,3 +164,18 @@ def test_extra_planes_join_the_arrangement():
     assert c1["atoms"] > c0["atoms"] and c1["planes"] == c0["planes"] + 1
     for c in covers:
         assert c.labels.min() == 0 and c.labels.max() + 1 == c.part_count
+
+
+def test_the_bsp_covers_reach_the_ranking():
+    """``--bsp``: the BSP covers are among the alternatives worth costing (a front of their own), so the
+    cost model sees them; before, only the paper's and the slope-aware covers were kept and ``--bsp``
+    changed nothing a user got."""
+    from types import SimpleNamespace
+
+    from slicerplug.decompose.alternatives import pareto_alternatives
+
+    grid, ups, grids = _setup("table")
+    sols = list(_solutions("table"))
+    assert sols
+    kept = pareto_alternatives(SimpleNamespace(alternatives=sols, grid=grid, grids=grids, slope_deg=45.0))
+    assert any(s.source == "bsp_cover" for s in kept)

@@ -33,8 +33,8 @@ def pareto_alternatives(decomp, *, max_covers: int = 3, max_cuts: int = 3, slope
 
     - the one-part whole (the cost reference), always;
     - the covers on the (part count, support) Pareto front, at most ``max_covers``, fewest parts first,
-      one front for the paper's covers and one for the slope-aware covers (the voxel support is only
-      a proxy of the real cost, so one must not push the other out);
+      one front each for the paper's covers, the slope-aware covers and the BSP covers (the voxel
+      support is only a proxy of the real cost, so one kind must not push another out);
     - the ``max_cuts`` planar cuts with the least support, judged apart from the covers: a cut is an
       exact plane on the voxels and its parts are exactly what gets printed, whereas a cover's exported
       parts can differ from its voxels where a ragged label boundary is cut by one plane, so the voxel
@@ -49,7 +49,7 @@ def pareto_alternatives(decomp, *, max_covers: int = 3, max_cuts: int = 3, slope
     cuts = [i for i in order if sols[i].source == "planar_cut" and i not in whole]
     cuts = sorted(cuts, key=lambda i: (sup[i], i))[:max_cuts]
     covers = []
-    for source in ("cover", "slope_cover"):  # a front each: the slope-aware ones must not hide the paper's
+    for source in ("cover", "slope_cover", "bsp_cover"):  # a front each: no kind may hide another
         best, n = (sup[whole[0]] if whole else np.inf), 0
         for i in order:
             if sols[i].source == source and i not in whole and sup[i] < best and n < max_covers:
