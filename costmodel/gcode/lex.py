@@ -21,31 +21,16 @@ PARAMS = "XYZEFIJRPST"
 """Words whose values are returned, in column order of :attr:`Tokens.values`."""
 PARAM_COLUMN = {c: i for i, c in enumerate(PARAMS)}
 
-_CMD_LETTERS = np.zeros(256, bool)
-for _c in "GMTgmt":
-    _CMD_LETTERS[ord(_c)] = True
+_CMD_LETTERS = np.array([chr(_b) in "GMTgmt" for _b in range(256)])
 
 _C_LETTER, _C_NUMSTART, _C_DIGIT, _C_UNDER = 1, 2, 4, 8
-_CLASS = np.zeros(256, np.uint8)
-for _b in range(256):
-    _ch = chr(_b)
-    if _ch.isascii() and _ch.isalpha():
-        _CLASS[_b] |= _C_LETTER
-    if _ch in "0123456789.-+":
-        _CLASS[_b] |= _C_NUMSTART
-    if _ch.isdigit() and _ch.isascii():
-        _CLASS[_b] |= _C_DIGIT
-    if _ch == "_":
-        _CLASS[_b] |= _C_UNDER
+_CLASS = np.array([(_C_LETTER if chr(_b).isascii() and chr(_b).isalpha() else 0)
+                   | (_C_NUMSTART if chr(_b) in "0123456789.-+" else 0)
+                   | (_C_DIGIT if chr(_b).isascii() and chr(_b).isdigit() else 0)
+                   | (_C_UNDER if _b == 95 else 0) for _b in range(256)], np.uint8)
 
 _FEW_MAX = len(PARAMS)  # the per-letter path is faster than classifying every byte, even for all words
 _PAD = 48  # bytes of padding after a chunk so fixed windows never run off the end
-_CTZ16 = np.zeros(1 << 16, np.uint8)  # count of trailing one bits of a uint16, capped at 16
-for _n in range(16, 0, -1):
-    _CTZ16[(1 << _n) - 1:: 1 << (_n + 1)] = _n
-_CTZ16_FIRST = np.full(1 << 16, 16, np.uint8)  # index of the lowest set bit, 16 if none
-for _n in range(15, -1, -1):
-    _CTZ16_FIRST[1 << _n:: 1 << (_n + 1)] = _n
 _BYTEMASK = np.array([(1 << (8 * n)) - 1 if n < 8 else (1 << 64) - 1 for n in range(9)], np.uint64)
 _POW10 = 10.0 ** np.arange(9)
 _ALIGN_SHIFT = np.array([(8 - n) * 8 & 63 for n in range(9)], np.uint64)  # n digits to the top of a word
@@ -138,9 +123,8 @@ _ADD = np.uint64(0x7676767676767676)
 _HIGH = np.uint64(0x8080808080808080)
 
 
-_CTZ8 = np.full(256, 8, np.int64)  # index of the lowest set bit of a byte, 8 if none
-for _n in range(1, 256):
-    _CTZ8[_n] = (_n & -_n).bit_length() - 1
+_CTZ8_LIST = [8] + [(_n & -_n).bit_length() - 1 for _n in range(1, 256)]
+_CTZ8 = np.array(_CTZ8_LIST, np.int64)  # index of the lowest set bit of a byte, 8 if none
 _GATHER_HIGH_BITS = np.uint64(0x0102040810204080)  # moves bit 8k to bit 56+k (k = 0..7)
 
 
@@ -362,10 +346,8 @@ def _nondigit_mask(t: np.ndarray) -> np.ndarray:
 
 # by q1 (integer digits, 0..8) and the non-digit mask: the digits after byte q1 inside the word
 _FRACTION_ROOM = np.array([max(7 - q, 0) for q in range(9)], np.int64)
-_FRACTION_RUN = np.zeros(9 * 256, np.int64)
-for _q in range(9):
-    for _m in range(256):
-        _FRACTION_RUN[_q * 256 + _m] = min(_CTZ8[_m >> (_q + 1)] if _q < 7 else 0, max(7 - _q, 0))
+_FRACTION_RUN = np.array([min(_CTZ8_LIST[_m >> (_q + 1)], 7 - _q) if _q < 7 else 0
+                          for _q in range(9) for _m in range(256)], np.int64)
 _FRACTION_SHIFT = np.array([min(8 * (q + 1), 63) for q in range(9)], np.uint64)
 
 
