@@ -186,3 +186,25 @@ def test_layer_counts_and_windows():
                 if 0 <= j + t < mask.shape[0]:
                     ref[j] |= mask[j + t]
         assert np.array_equal(support._layer_window_any(mask, lo, hi, n_out), ref)
+
+
+@pytest.mark.parametrize("most", [3, 200, 40000])
+def test_winding_occupancy_equals_dense_int32_cumsum(most):
+    """Narrow accumulators (int8 / int16 / int32 by the most crossings of a column) give the int32 answer."""
+    from costmodel.mesh.slicer import _winding_occupancy
+
+    rng = np.random.default_rng(most)
+    n_layers, n_pix = 7, 5
+    n = most * 3
+    flat = rng.integers(0, (n_layers + 1) * n_pix, n)
+    flat[:most] = 2 * n_pix + 3  # one column with `most` crossings at one cell
+    for bias in (0.5, 0.9, 0.1):  # mostly entering, mixed, mostly leaving (flipped volume)
+        sign = np.where(rng.random(n) < bias, 1, -1).astype(np.int8)
+        winding = np.zeros((n_layers + 1) * n_pix, dtype=np.int32)
+        np.add.at(winding, flat, sign.astype(np.int32))
+        occupied = np.cumsum(winding.reshape(n_layers + 1, n_pix)[:n_layers], axis=0, dtype=np.int32)
+        if occupied.sum(dtype=np.int64) < 0:
+            occupied = -occupied
+        half = n // 2  # crossings arrive in chunks
+        got = _winding_occupancy([(flat[:half], sign[:half]), (flat[half:], sign[half:])], n_layers, n_pix)
+        assert np.array_equal(got, (occupied > 0).reshape(-1))

@@ -111,25 +111,20 @@ def _rasterize_impl(v, f, mid_z, p, threshold_deg, thickness, pad_px):
     wx = np.maximum(i1[:, 0] - i0[:, 0] + 1, 0)
     wy = np.maximum(i1[:, 1] - i0[:, 1] + 1, 0)
     counts = wx * wy
-    winding = np.zeros((n_layers + 1) * n_pix, dtype=np.int32)
     over = np.zeros((n_layers + 1) * n_pix, dtype=bool)
     # canonical edges (lo vertex index first) make the inside test exactly antisymmetric across shared edges
     cum = np.cumsum(counts)
     start = 0
+    crossings = []  # (flat (layer, pixel) index, +-1) of every ray/triangle crossing
     while start < len(f):
         base = cum[start - 1] if start else 0
         stop = int(np.searchsorted(cum, base + _MAX_PAIRS, side="right"))
         stop = max(stop, start + 1)
         sl = slice(start, stop)
-        _scan_chunk(v, f[sl], tri[sl], area2[sl], i0[sl], wx[sl], counts[sl], sign[sl], steep_enough[sl],
-                    origin, p, nx, n_pix, mid_z, winding, over)
+        crossings.append(_scan_chunk(v, f[sl], tri[sl], area2[sl], i0[sl], wx[sl], counts[sl], sign[sl],
+                                     steep_enough[sl], origin, p, nx, n_pix, mid_z, over))
         start = stop
-    winding = winding.reshape(n_layers + 1, n_pix)[:n_layers]
-    occupied = np.cumsum(winding, axis=0, dtype=np.int32)
-    # open or inverted meshes: pick the sign that gives positive volume
-    if occupied.sum(dtype=np.int64) < 0:
-        occupied = -occupied
-    occ = (occupied > 0).reshape(n_layers, ny, nx)
+    occ = _winding_occupancy(crossings, n_layers, n_pix).reshape(n_layers, ny, nx)
     over = over.reshape(n_layers + 1, n_pix)[:n_layers].reshape(n_layers, ny, nx)
     over[0] = False  # a surface under the first layer's middle rests on the bed
     over &= occ
@@ -137,10 +132,13 @@ def _rasterize_impl(v, f, mid_z, p, threshold_deg, thickness, pad_px):
     return LayerRaster(occ, over, origin, float(p), mid_z, np.asarray(thickness, dtype=np.float64))
 
 
-def _scan_chunk(v, f, tri, area2, i0, wx, counts, sign, steep_enough, origin, p, nx, n_pix, mid_z, winding, over):
+def _scan_chunk(v, f, tri, area2, i0, wx, counts, sign, steep_enough, origin, p, nx, n_pix, mid_z, over):
+    """Crossings of the pixel-centre rays with the chunk's triangles: ``(flat, sign)``, the (layer, pixel)
+    cell of each (layer = first middle above the crossing) and its winding step (k,) int8; marks the
+    crossings of flat down-facing triangles in ``over`` ((L + 1) * n_pix,) bool."""
     total = int(counts.sum())
     if total == 0:
-        return
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int8)
     t = np.repeat(np.arange(len(f)), counts)
     local = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
     ix = i0[t, 0] + local % wx[t]
@@ -168,7 +166,7 @@ def _scan_chunk(v, f, tri, area2, i0, wx, counts, sign, steep_enough, origin, p,
         inside &= (se > 0) | ((se == 0) & (sigma > 0))
         lam[k] = se
     if not inside.any():
-        return
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int8)
     t = t[inside]
     lam = np.abs(lam[:, inside])
     lam /= lam.sum(axis=0)
@@ -177,13 +175,31 @@ def _scan_chunk(v, f, tri, area2, i0, wx, counts, sign, steep_enough, origin, p,
     k0 = np.searchsorted(mid_z, z, side="right")
     flat = k0 * n_pix + pix
     s = sign[t]
-    np.add.at(winding, flat, s) if len(flat) < 20000 else _bincount_add(winding, flat, s)
     m = (s > 0) & ~steep_enough[t]
     over[flat[m]] = True
+    return flat, s
 
 
-def _bincount_add(acc, idx, weights):
-    acc += np.bincount(idx, weights=weights, minlength=len(acc)).astype(acc.dtype)
+def _winding_occupancy(crossings, n_layers: int, n_pix: int) -> np.ndarray:
+    """Occupancy (n_layers * n_pix,) bool from the crossings ``[(flat (k), sign (k) int8), ...]``: the
+    winding number of each pixel's ray below each layer middle (crossings summed per layer cell, then
+    up each column) is positive -- or negative for all of them when the winding volume is (open or
+    inverted meshes). Integers are exact: the accumulator is the narrowest type that holds the most
+    crossings of any column (so every partial sum fits); the volume sign is summed from the crossings."""
+    flat = np.concatenate([c[0] for c in crossings]) if crossings else np.zeros(0, dtype=np.int64)
+    sign = np.concatenate([c[1] for c in crossings]) if crossings else np.zeros(0, dtype=np.int8)
+    below = flat < n_layers * n_pix  # crossings above the top layer's middle change nothing
+    flat, sign = flat[below], sign[below]
+    layer = flat // n_pix
+    most = int(np.bincount(flat - layer * n_pix, minlength=1).max()) if len(flat) else 0
+    dtype = np.int8 if most <= 127 else np.int16 if most <= 32767 else np.int32
+    winding = np.zeros((n_layers, n_pix), dtype=dtype)
+    np.add.at(winding.reshape(-1), flat, sign.astype(dtype))
+    for k in range(1, n_layers):  # cumulative sum up the columns, layer by layer
+        winding[k] += winding[k - 1]
+    # sum of all winding numbers: crossing at layer j counts in layers j .. n_layers - 1
+    volume = int(np.dot(sign.astype(np.int64), n_layers - layer))
+    return (winding < 0 if volume < 0 else winding > 0).reshape(-1)
 
 
 def contour_stats(vertices: np.ndarray, faces: np.ndarray, mid_z: np.ndarray):
