@@ -82,7 +82,7 @@ class GcodeCost:
 
     def to_dict(self) -> dict:
         """A JSON-ready dict (no NaN: a time that was not estimated is ``None``)."""
-        return json_safe({
+        out = json_safe({
             "schema": "slicerplug.gcode_cost/1",
             "source": self.source,
             "slicer": self.slicer, "flavor": self.flavor, "junction": self.junction,
@@ -92,7 +92,7 @@ class GcodeCost:
             "custom_gcode_filament_mm": self.custom_gcode_filament_mm,
             "custom_gcode_time_excluded_s": self.custom_gcode_time_excluded_s,
             "per_feature": self.per_feature,
-            "layers": self.layers,
+            "layers": [],
             "slicer_reported": dict(self.slicer_reported),
             "unknown_commands": dict(self.unknown_commands),
             "truncated": self.truncated,
@@ -102,6 +102,8 @@ class GcodeCost:
             "lines": self.lines, "moves": self.moves,
             "warnings": list(self.warnings),
         })
+        out["layers"] = [_plain_row(row) for row in self.layers]
+        return out
 
 
 class _Evaluator:
@@ -320,6 +322,17 @@ class _SnapshotColumns:
         return c if width > 1 else c[:, 0]
 
 
+def _plain_row(row):
+    """``json_safe(row)`` for a layer record; its usual values (str keys, ints, finite floats, None) are
+    taken as they are, without a call per value (15 k records on a 100 MB file)."""
+    if type(row) is not dict:
+        return json_safe(row)
+    for k, v in row.items():
+        if type(k) is not str or not (v is None or type(v) is int or (type(v) is float and v - v == 0.0)):
+            return json_safe(row)
+    return dict(row)
+
+
 def extrusion_beyond_max(de: np.ndarray, *, net_e: float, max_e: float):
     """Extrusion of each row: the part of the net E motion beyond its running maximum, so a retraction
     and the unretraction that refills it extrude nothing (the slicers' "filament used").
@@ -429,14 +442,13 @@ def _result(ev: _Evaluator, saw_any: bool) -> GcodeCost:
     custom = float(t.fil[CUSTOM])
     vol = fil * area
     mass = vol * dens / 1000.0
-    layers = []
-    for i in range(t.layer_fil.size):
-        lt = float(t.layer_time[i]) if i < t.layer_time.size else 0.0
-        if t.layer_fil[i] == 0 and lt == 0:
-            continue
-        z = t.layer_z[i]
-        layers.append({"index": i, "z_mm": None if np.isnan(z) else float(z), "filament_mm": float(t.layer_fil[i]),
-                       "support_filament_mm": float(t.layer_sup[i]), "time_s": lt})
+    nl = t.layer_fil.size
+    ltime = np.zeros(nl)
+    ltime[: min(nl, t.layer_time.size)] = t.layer_time[:nl]
+    idx = np.flatnonzero((t.layer_fil != 0) | (ltime != 0))  # layers with filament or time
+    layers = [{"index": i, "z_mm": None if z != z else z, "filament_mm": f, "support_filament_mm": sup, "time_s": lt}
+              for i, z, f, sup, lt in zip(idx.tolist(), t.layer_z.take(idx).tolist(), t.layer_fil.take(idx).tolist(),
+                                          t.layer_sup.take(idx).tolist(), ltime.take(idx).tolist())]
     rep = dict(info.reported)
     if info.slicer == "Cura" and rep.get("time_s") == 6666 and not rep.get("filament_mm"):
         # CuraEngine's command line leaves its header placeholders (";TIME:6666", ";Filament used: 0m")
