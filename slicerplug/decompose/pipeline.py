@@ -41,6 +41,17 @@ if TYPE_CHECKING:  # the shape module imports nothing from here; avoid a hard im
 SLOPE_MAX_BLOCKS = 12  # the slope-aware covers (up to 4 parts) are tried on block sets up to this size
 
 
+@dataclass(frozen=True)
+class _Found:
+    """The least-waste cover of one part count so far, with the block set (cluster count ``k``) it covers."""
+
+    cover: Cover
+    labels: np.ndarray  # (n,) int block of each sample
+    cands: Candidates
+    k: int
+    y: float | None  # the threshold y* it was found at
+
+
 class Method(Choice):
     EXACT = "exact"
     GREEDY = "greedy"
@@ -180,9 +191,9 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
 
     progress.stage("candidates and covers")
     reach = reach_cells(params.slope_deg) if params.slope_deg is not None else None
-    found: dict[int, tuple] = {}
-    found_slope: dict[int, tuple] = {}
-    found_overlap: dict[int, tuple] = {}
+    found: dict[int, _Found] = {}
+    found_slope: dict[int, _Found] = {}
+    found_overlap: dict[int, _Found] = {}
     n_blocks_seen, n_cand_seen, n_pruned_seen, ups_seen = {}, {}, {}, {}
     for ki, k in enumerate(ks):
         labels = blk.ncut_labels(spec, cell_size.astype(float), k, seed=params.seed)[cell_of_sample]
@@ -215,7 +226,7 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         # proofs that none exists, ~70 s in all, for no alternative)
         sparams = replace(params, time_limit_s=min(params.time_limit_s, 1.0),
                           max_parts=min(params.max_parts, max(found), 4))
-        for labels, cands, k in {id(f[1]): (f[1], f[2], f[3]) for f in found.values()}.values():
+        for labels, cands, k in {id(f.labels): (f.labels, f.cands, f.k) for f in found.values()}.values():
             if cands.members.shape[1] > SLOPE_MAX_BLOCKS:
                 continue
             scands = _slope_candidates(cands, *candidate_slope_pym(dgrids, labels, cands.members, cands.pym_all,
@@ -226,25 +237,23 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
 
     progress.stage("parts")
     cell_vol = grid.pitch ** grid.dim
-    solutions = []
-    for l, (cov, labels, cands, k, y) in sorted(found.items()):
-        sol = solution(grid, ups, cov, labels, cands, k=k, y=y, whole_waste=whole_waste_cells,
-                        cell_vol=cell_vol, status=cov.status, grids=grids)
-        solutions.append(sol)
-    for l, (cov, labels, cands, k, y) in sorted(found_overlap.items()):
-        # §4.4 overlapping covers (--overlap), shared blocks resolved; per part count the better of this
-        # and the exact cover is kept below (an exact cover is an overlapping cover without overlap)
-        solutions.append(solution(grid, ups, cov, labels, cands, k=k, y=y, whole_waste=whole_waste_cells,
-                                  cell_vol=cell_vol, status=cov.status, grids=grids))
+
+    def to_solution(f: _Found, **kw) -> Solution:
+        return solution(grid, ups, f.cover, f.labels, f.cands, k=f.k, y=f.y, whole_waste=whole_waste_cells,
+                        cell_vol=cell_vol, status=f.cover.status, grids=grids, **kw)
+
+    solutions = [to_solution(f) for _, f in sorted(found.items())]
+    # §4.4 overlapping covers (--overlap), shared blocks resolved; per part count the better of this
+    # and the exact cover is kept below (an exact cover is an overlapping cover without overlap)
+    solutions += [to_solution(f) for _, f in sorted(found_overlap.items())]
     by_count: dict[int, Solution] = {}
     for sol in solutions:  # merging slivers can make two covers the same part count
         if sol.part_count not in by_count or sol.saving > by_count[sol.part_count].saving:
             by_count[sol.part_count] = sol
     solutions = list(by_count.values())
     strict_labels = [s.labels for s in solutions]
-    for l, (cov, labels, cands, k, y) in sorted(found_slope.items()):
-        sol = solution(grid, ups, cov, labels, cands, k=k, y=y, whole_waste=whole_waste_cells,
-                        cell_vol=cell_vol, status=cov.status, grids=grids, reach=reach)
+    for _, f in sorted(found_slope.items()):
+        sol = to_solution(f, reach=reach)
         if sol.part_count > 1 and not any(np.array_equal(sol.labels, o) for o in strict_labels):
             sol.source = "slope_cover"
             solutions.append(sol)
@@ -268,7 +277,8 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
     lap("parts")
     counts_slope = sum(1 for s in solutions if s.source == "slope_cover")
     timing["total"] = round(time.perf_counter() - t0, 4)
-    best_k = solutions[0].k
+    # the paper's quantities (Table 1: #c, #b, #p) of its best cover, even when a planar cut ranks first
+    best_k = next((s.k for s in solutions if s.k is not None and s.k in n_blocks_seen), None)
     counts = {
         "samples": int(grid.n), "directions": int(m), "cells": int(len(cell_votes)),
         "blocks": int(n_blocks_seen.get(best_k, 0)) if best_k else 1,
@@ -337,12 +347,12 @@ def _overlap_covers(cands: Candidates, params: Params, whole_pym: float, profile
     return out, cands, y
 
 
-def _keep_least_waste(found: dict, covers, cands, y, labels, k) -> None:
+def _keep_least_waste(found: dict[int, _Found], covers, cands, y, labels, k) -> None:
     """Keep, per part count, the cover with the least waste over all cluster counts (§4.4)."""
     for cov in covers:
         prev = found.get(cov.part_count)
-        if prev is None or cov.waste < prev[0].waste:
-            found[cov.part_count] = (cov, labels, cands, k, y)
+        if prev is None or cov.waste < prev.cover.waste:
+            found[cov.part_count] = _Found(cov, labels, cands, k, y)
 
 
 def _slope_candidates(cands: Candidates, s_pym: np.ndarray, s_def: np.ndarray) -> Candidates:
