@@ -221,27 +221,39 @@ def contour_stats(vertices: np.ndarray, faces: np.ndarray, mid_z: np.ndarray):
     n_layers = len(mid_z)
     if total == 0:
         return np.zeros(n_layers), np.zeros(n_layers)
-    t = np.repeat(np.arange(len(tri)), counts)
+    # per crossing triangle (corners a, b, c sorted by z): x, y, z of each corner as (m,) arrays
+    cut = np.flatnonzero(counts)
+    counts, k_lo, st, tri = counts[cut], k_lo[cut], st[cut], tri[cut]
+    (ax, ay, za_t), (bx, by, zb_t), (cx, cy, zc_t) = (np.ascontiguousarray(st[:, i].T) for i in range(3))
+    span_ac = np.maximum(zc_t - za_t, 1e-300)
+    span_ab = np.where(zb_t - za_t > 0, zb_t - za_t, 1.0)
+    span_bc = np.where(zc_t - zb_t > 0, zc_t - zb_t, 1.0)
+    # orientation: the segment direction follows n x z, n the triangle normal (the terms of np.cross)
+    e1, e2 = (np.ascontiguousarray((tri[:, i] - tri[:, 0]).T) for i in (1, 2))
+    dir_x = e1[2] * e2[0] - e1[0] * e2[2]  # (n x z) projected: (ny, -nx)
+    dir_y = -(e1[1] * e2[2] - e1[2] * e2[1])
+    # per segment (triangle t, layer k)
+    t = np.repeat(np.arange(len(cut)), counts)
     k = np.repeat(k_lo, counts) + (np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts))
     z = mid_z[k]
-    a, b, c = st[t, 0], st[t, 1], st[t, 2]
-    za, zb, zc = a[:, 2], b[:, 2], c[:, 2]
+    za, zb = za_t[t], zb_t[t]
     # point on the long edge a-c
-    u = ((z - za) / np.maximum(zc - za, 1e-300))[:, None]
-    p_long = a[:, :2] + u * (c[:, :2] - a[:, :2])
+    u = (z - za) / span_ac[t]
+    ax_t, ay_t = ax[t], ay[t]
+    long_x = ax_t + u * (cx - ax)[t]
+    long_y = ay_t + u * (cy - ay)[t]
     lower = z < zb
-    w_lo = ((z - za) / np.where(zb - za > 0, zb - za, 1.0))[:, None]
-    w_hi = ((z - zb) / np.where(zc - zb > 0, zc - zb, 1.0))[:, None]
-    p_short = np.where(lower[:, None], a[:, :2] + w_lo * (b[:, :2] - a[:, :2]), b[:, :2] + w_hi * (c[:, :2] - b[:, :2]))
-    seg = p_short - p_long
-    length = np.hypot(seg[:, 0], seg[:, 1])
-    # orientation: the segment direction follows n x z; get the sign from the triangle normal
-    n = np.cross(tri[t, 1] - tri[t, 0], tri[t, 2] - tri[t, 0])
-    direction = np.stack([n[:, 1], -n[:, 0]], axis=1)  # (n x z) projected: (ny, -nx)
-    flip = (seg * direction).sum(axis=1) < 0
-    p0 = np.where(flip[:, None], p_short, p_long)
-    p1 = np.where(flip[:, None], p_long, p_short)
-    cross = p0[:, 0] * p1[:, 1] - p0[:, 1] * p1[:, 0]
+    w_lo = (z - za) / span_ab[t]
+    w_hi = (z - zb) / span_bc[t]
+    bx_t, by_t = bx[t], by[t]
+    short_x = np.where(lower, ax_t + w_lo * (bx - ax)[t], bx_t + w_hi * (cx - bx)[t])
+    short_y = np.where(lower, ay_t + w_lo * (by - ay)[t], by_t + w_hi * (cy - by)[t])
+    seg_x, seg_y = short_x - long_x, short_y - long_y
+    length = np.hypot(seg_x, seg_y)
+    flip = (seg_x * dir_x[t] + seg_y * dir_y[t]) < 0
+    x0, y0 = np.where(flip, short_x, long_x), np.where(flip, short_y, long_y)
+    x1, y1 = np.where(flip, long_x, short_x), np.where(flip, long_y, short_y)
+    cross = x0 * y1 - y0 * x1
     length_mm = np.bincount(k, weights=length, minlength=n_layers)
     area_mm2 = 0.5 * np.bincount(k, weights=cross, minlength=n_layers)
     return length_mm, np.abs(area_mm2)
