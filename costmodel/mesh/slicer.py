@@ -153,15 +153,11 @@ def _scan_chunk(v, f, tri, area2, i0, wx, counts, sign, steep_enough, origin, p,
         swap = a_idx > b_idx
         lo_idx = np.where(swap, b_idx, a_idx)
         hi_idx = np.where(swap, a_idx, b_idx)
-        lo = v[lo_idx, :2][t]
-        hi = v[hi_idx, :2][t]
-        e = (hi[:, 0] - lo[:, 0]) * (py - lo[:, 1]) - (hi[:, 1] - lo[:, 1]) * (px - lo[:, 0])
+        lo_x, lo_y = v[lo_idx, 0], v[lo_idx, 1]  # per triangle
+        dx, dy = v[hi_idx, 0] - lo_x, v[hi_idx, 1] - lo_y
+        e = dx[t] * (py - lo_y[t]) - dy[t] * (px - lo_x[t])
         # side of the opposite vertex, in the same canonical frame
-        opp = tri[:, k, :2]
-        lo_t = v[lo_idx, :2]
-        hi_t = v[hi_idx, :2]
-        sigma = np.sign((hi_t[:, 0] - lo_t[:, 0]) * (opp[:, 1] - lo_t[:, 1])
-                        - (hi_t[:, 1] - lo_t[:, 1]) * (opp[:, 0] - lo_t[:, 0]))[t]
+        sigma = np.sign(dx * (tri[:, k, 1] - lo_y) - dy * (tri[:, k, 0] - lo_x))[t]
         se = sigma * e
         inside &= (se > 0) | ((se == 0) & (sigma > 0))
         lam[k] = se
@@ -170,7 +166,7 @@ def _scan_chunk(v, f, tri, area2, i0, wx, counts, sign, steep_enough, origin, p,
     t = t[inside]
     lam = np.abs(lam[:, inside])
     lam /= lam.sum(axis=0)
-    z = (lam * tri[t][:, :, 2].T).sum(axis=0)
+    z = (lam * tri[:, :, 2][t].T).sum(axis=0)
     pix = iy[inside] * nx + ix[inside]
     k0 = np.searchsorted(mid_z, z, side="right")
     flat = k0 * n_pix + pix

@@ -339,10 +339,15 @@ def _support_impl(r: LayerRaster, prof) -> SupportResult:
     support = carry & ~clear
     # interfaces: a contact within n_int_top layers above; the model within the bottom gap + interface
     top_iface = support & _layer_window_any(contact_b, 1 + n_top_gap, n_top_gap + n_int_top, n_box)
-    first_contact = support & _layer_window_any(contact_b, 1 + n_top_gap, 1 + n_top_gap, n_box)
     bot_iface = support & _layer_window_any(occ_b, -(n_bot_gap + n_int_bot), 0, n_box)
-    landing = support & _layer_window_any(occ_b, -(n_bot_gap + 1), -(n_bot_gap + 1), n_box) \
-        & ~_layer_window_any(occ_b, -n_bot_gap, 0, n_box)
+    # first support layer under a contact / over a landing: only counted for the thin gap remainders
+    # (a zero remainder times any count is the same signed zero, so the count is not needed then)
+    first_contact = landing = np.zeros(shape_b, dtype=bool)
+    if extra_top_mm != 0:
+        first_contact = support & _layer_window_any(contact_b, 1 + n_top_gap, 1 + n_top_gap, n_box)
+    if extra_bot_mm != 0:
+        landing = support & _layer_window_any(occ_b, -(n_bot_gap + 1), -(n_bot_gap + 1), n_box) \
+            & ~_layer_window_any(occ_b, -n_bot_gap, 0, n_box)
     if prof.support_on_build_plate_only:
         # keep only columns that reach down to the bed without meeting the model
         on_model = np.logical_or.accumulate(occ_b, axis=0) if n_box else occ_b
@@ -356,7 +361,10 @@ def _support_impl(r: LayerRaster, prof) -> SupportResult:
     iface = (top_iface | bot_iface) & support
     base = support & ~iface
     if grid and base.any():
-        base = _snap_to_grid(base, clear | iface | occ_b, r, prof, y0, x0)
+        allowed = clear | iface
+        allowed |= occ_b
+        np.invert(allowed, out=allowed)  # not in the clearance, an interface or the model
+        base = _snap_to_grid(base, allowed, r, prof, y0, x0)
     if FIRST_LAYER_EXPANSION_MM > 0 and n_box and support[0].any():
         grown0 = _dilate_layers((base[0] | iface[0])[None], FIRST_LAYER_EXPANSION_MM / p)[0] & ~clear[0]
         base[0] = grown0 & ~iface[0]
@@ -487,9 +495,9 @@ def _segments_any(a: np.ndarray, starts: np.ndarray, n: int, axis: int) -> np.nd
     return out
 
 
-def _snap_to_grid(base: np.ndarray, blocked: np.ndarray, r: LayerRaster, prof, y0: int = 0, x0: int = 0):
+def _snap_to_grid(base: np.ndarray, allowed: np.ndarray, r: LayerRaster, prof, y0: int = 0, x0: int = 0):
     """Grow each layer of ``base`` (L, ny, nx) bool to whole grid cells of the raster (PrusaSlicer's grid
-    style), minus ``blocked`` (L, ny, nx) bool. The arrays are the raster's rows from ``y0`` and columns
+    style), within ``allowed`` (L, ny, nx) bool. The arrays are the raster's rows from ``y0`` and columns
     from ``x0``; cells they cut hold no base. Returns (L, ny, nx) bool."""
     n_layers, ny, nx = base.shape
     full_y, full_x = r.occupied.shape[1:]
@@ -510,5 +518,5 @@ def _snap_to_grid(base: np.ndarray, blocked: np.ndarray, r: LayerRaster, prof, y
         hit = _segments_any(hit, x_starts, nx, axis=2)
     hit = np.take(hit, np.cumsum(np.diff(cx, prepend=cx[0])), axis=2)  # (L, n_cells_y, nx)
     snapped = np.repeat(hit, np.diff(np.append(y_starts, ny)), axis=1)  # (L, ny, nx): whole rows copied
-    snapped &= ~blocked
+    snapped &= allowed
     return snapped
