@@ -5,7 +5,10 @@ here with prusa-slicer when available, else the test fixture), then measures, in
 every contender once (so a change in the machine's load hits them alike), the median of N rounds:
 
 - ``slicerplug cost FILE --json`` as users run it: a fresh process, start-up and imports included,
-  the full evaluation (tally + planner time): lines/s;
+  the full evaluation (tally + planner time): lines/s. Like an installed package, the child processes
+  have a bytecode cache (``PYTHONPYCACHEPREFIX`` in the temporary directory, warmed by one run first;
+  an editable install in a shell with ``PYTHONDONTWRITEBYTECODE=1`` recompiles our modules at every
+  start, about 0.05 s: the extra row with that variable), and ``--no-time`` (filament only) once;
 - ``gcodeparser.parse_gcode_lines`` iterating the same file in a fresh process (parsing only, no
   tally, no time): lines/s, and the ratio of the two (wall and CPU time);
 - in-process ``evaluate_gcode`` with and without the planner (no start-up);
@@ -111,11 +114,11 @@ print(n)
 """
 
 
-def run_child(cmd: list[str]) -> tuple[float, float, str]:
+def run_child(cmd: list[str], env: dict | None = None) -> tuple[float, float, str]:
     """Wall and CPU seconds (user + sys of the child) of one fresh process, and its stdout."""
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     w0 = time.perf_counter()
-    res = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=str(ROOT))
+    res = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=str(ROOT), env=env)
     w = time.perf_counter() - w0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     return w, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), res.stdout
@@ -143,15 +146,27 @@ def main(argv=None) -> int:
         runs: dict[str, list[tuple[float, float]]] = {}
         load = []
         cli = [sys.executable, "-m", "slicerplug", "cost", str(path), "--json"]
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        env["PYTHONPYCACHEPREFIX"] = str(tmp / "pycache")  # compiled once, like an installed package
+        tiny = tmp / "tiny.gcode"
+        tiny.write_bytes(body[:4096].rsplit(b"\n", 1)[0] + b"\n")
+        run_child(cli[:4] + [str(tiny), "--json"], env)  # warm the bytecode cache
+        if have_gp:
+            run_child([sys.executable, "-c", _GP_CHILD, str(tiny)], env)
         doc = None
-        for _ in range(args.repeat):
+        for r in range(args.repeat):
             load.append(os.getloadavg()[0])
-            w, c, out = run_child(cli)
+            w, c, out = run_child(cli, env)
             runs.setdefault("cli", []).append((w, c))
             doc = json.loads(out)
             if have_gp:
-                w, c, _out = run_child([sys.executable, "-c", _GP_CHILD, str(path)])
+                w, c, _out = run_child([sys.executable, "-c", _GP_CHILD, str(path)], env)
                 runs.setdefault("gp", []).append((w, c))
+            if r == 0:
+                plain = {k: v for k, v in env.items() if k != "PYTHONPYCACHEPREFIX"}
+                plain["PYTHONDONTWRITEBYTECODE"] = "1"  # numpy's and the stdlib's own caches still serve
+                runs["cli_nocache"] = [run_child(cli, plain)[:2]]
+                runs["cli_notime"] = [run_child(cli + ["--no-time"], env)[:2]]
             for key, planner in (("full", True), ("tally", False)):
                 w0, c0 = time.perf_counter(), time.process_time()
                 cost = evaluate_gcode(path, planner=planner)
@@ -169,10 +184,12 @@ def main(argv=None) -> int:
     print("| run | wall s | CPU s | throughput (wall) | throughput (CPU) |")
     print("|---|---:|---:|---:|---:|")
     names = {"cli": "`slicerplug cost FILE --json` (fresh process: start-up + tally + planner time)",
+             "cli_nocache": "the same with `PYTHONDONTWRITEBYTECODE=1` (our modules compiled at every start; first round only)",
+             "cli_notime": "`slicerplug cost FILE --json --no-time` (filament only; first round only)",
              "gp": "gcodeparser 0.3.0, fresh process: parse only",
              "full": "in-process `evaluate_gcode(path)` (tally + planner time)",
              "tally": "in-process `evaluate_gcode(path, planner=False)` (parse + tally)"}
-    for key in ("cli", "gp", "full", "tally"):
+    for key in ("cli", "cli_nocache", "cli_notime", "gp", "full", "tally"):
         if key in runs:
             w, c = med(key, 0), med(key, 1)
             print(f"| {names[key]} | {w:.2f} | {c:.2f} | {nlines / w / 1e6:.2f} M lines/s | {nlines / c / 1e6:.2f} M lines/s |")
@@ -180,6 +197,9 @@ def main(argv=None) -> int:
         print(f"\n`slicerplug cost --json` vs gcodeparser (same file, same rounds): {med('gp', 0) / med('cli', 0):.1f}x wall,"
               f" {med('gp', 1) / med('cli', 1):.1f}x CPU; per round (wall): "
               + ", ".join(f"{g[0] / c[0]:.1f}x" for g, c in zip(runs["gp"], runs["cli"])))
+    w = med("cli", 0)
+    print(f"\n`slicerplug cost --json` end to end: {nlines / w / 1e6:.2f} M lines/s wall (median), per round: "
+          + ", ".join(f"{nlines / r[0] / 1e6:.2f}" for r in runs["cli"]) + " (target >= 1 M lines/s)")
     print(f"\nplanner time of the file: {doc['time_s']:.3f} s over {doc['moves']:,} moves")
     print("\n| input (full evaluation, fresh process) | lines | layers in the result | peak RSS MB (after imports) |")
     print("|---|---:|---:|---:|")
