@@ -33,6 +33,17 @@ def ffill(values: np.ndarray, mask: np.ndarray, start: float) -> np.ndarray:
                 fill[src < 0] = start
             out[holes] = fill
         return out
+    if holes.size * 3 > 2 * n:  # mostly absent (Z words): each given value repeated up to the next
+        given = np.flatnonzero(mask)
+        vals = np.empty(given.size + 1)
+        vals[0] = start
+        vals[1:] = values.take(given)
+        counts = np.empty(given.size + 1, np.int64)
+        counts[0] = given[0] if given.size else n
+        if given.size:
+            np.subtract(given[1:], given[:-1], out=counts[1:-1])
+            counts[-1] = n - given[-1]
+        return np.repeat(vals, counts)
     padded = np.empty(n + 1)
     padded[0] = start
     padded[1:] = values
