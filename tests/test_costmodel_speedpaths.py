@@ -208,3 +208,48 @@ def test_winding_occupancy_equals_dense_int32_cumsum(most):
         half = n // 2  # crossings arrive in chunks
         got = _winding_occupancy([(flat[:half], sign[:half]), (flat[half:], sign[half:])], n_layers, n_pix)
         assert np.array_equal(got, (occupied > 0).reshape(-1))
+
+
+def test_row_spans_hold_every_inside_pixel():
+    """The rasteriser scans per-row spans instead of whole bounding boxes: the crossings found must be
+    the same as over the boxes (thin, flat-edged, grid-aligned and pixel-centred triangles included)."""
+    from costmodel.mesh import slicer
+
+    rng = np.random.default_rng(29)
+    p = 0.25
+    origin = np.array([-0.5, -0.5])
+    for trial in range(40):
+        n_tri = 200
+        v = rng.random((3 * n_tri, 3)) * 20
+        kind = trial % 4
+        if kind == 1:  # slivers
+            v[1::3, :2] = v[0::3, :2] + rng.normal(0, 1e-3, (n_tri, 2))
+        elif kind == 2:  # on the pixel-centre grid: horizontal / vertical edges, vertices on centres
+            v[:, :2] = origin + np.round((v[:, :2] - origin) / p) * p
+        elif kind == 3:  # long and thin diagonals
+            v[1::3, :2] = v[0::3, :2] + rng.normal(0, 8, (n_tri, 2))
+            v[2::3, :2] = v[0::3, :2] + 0.3 * (v[1::3, :2] - v[0::3, :2]) + rng.normal(0, 0.05, (n_tri, 2))
+        f = np.arange(3 * n_tri).reshape(n_tri, 3)
+        tri = v[f]
+        i0 = np.ceil((tri[:, :, :2].min(axis=1) - origin) / p).astype(np.int64)
+        i1 = np.floor((tri[:, :, :2].max(axis=1) - origin) / p).astype(np.int64)
+        nx = int(i1[:, 0].max()) + 2
+        n_pix = nx * (int(i1[:, 1].max()) + 2)
+        mid_z = np.linspace(0.1, 20, 60)
+        sign = np.where(rng.random(n_tri) < 0.5, 1, -1).astype(np.int8)
+        steep = rng.random(n_tri) < 0.5
+        terms = slicer._edge_terms(v, f, tri)
+        # whole bounding-box rows
+        wy = np.maximum(i1[:, 1] - i0[:, 1] + 1, 0)
+        wx = np.maximum(i1[:, 0] - i0[:, 0] + 1, 0)
+        box_tri = np.repeat(np.arange(n_tri), wy)
+        box_iy = np.repeat(i0[:, 1], wy) + (np.arange(wy.sum()) - np.repeat(np.cumsum(wy) - wy, wy))
+        results = []
+        for rows in ((box_tri, box_iy, i0[box_tri, 0], wx[box_tri]), slicer._row_spans(tri, i0, i1, origin, p)):
+            over = np.zeros(61 * n_pix, dtype=bool)
+            flat, s = slicer._scan_chunk(*rows, terms, tri, sign, steep, origin, p, nx, n_pix, mid_z, over)
+            order = np.lexsort((s, flat))
+            results.append((flat[order], s[order], over))
+        assert len(results[0][0]) > 0
+        for a, b in zip(*results):
+            assert np.array_equal(a, b)

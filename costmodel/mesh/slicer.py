@@ -103,26 +103,24 @@ def _rasterize_impl(v, f, mid_z, p, threshold_deg, thickness, pad_px):
     cos_slope = np.abs(normal[:, 2]) / norm  # cos of the angle to the horizontal plane
     steep_enough = cos_slope < np.cos(np.radians(threshold_deg))  # slope from horizontal >= threshold
     sign = np.where(normal[:, 2] < 0, 1, -1).astype(np.int8)  # down-facing: entering the solid going up
-    # pixel-index bounding boxes
+    # pixel-index bounding boxes, then per (triangle, pixel row) the columns that can be inside
     tmin = (tri[:, :, :2].min(axis=1) - origin) / p
     tmax = (tri[:, :, :2].max(axis=1) - origin) / p
     i0 = np.ceil(tmin).astype(np.int64)
     i1 = np.floor(tmax).astype(np.int64)
-    wx = np.maximum(i1[:, 0] - i0[:, 0] + 1, 0)
-    wy = np.maximum(i1[:, 1] - i0[:, 1] + 1, 0)
-    counts = wx * wy
+    row_tri, row_iy, row_ix, row_n = _row_spans(tri, i0, i1, origin, p)
+    terms = _edge_terms(v, f, tri)
     over = np.zeros((n_layers + 1) * n_pix, dtype=bool)
-    # canonical edges (lo vertex index first) make the inside test exactly antisymmetric across shared edges
-    cum = np.cumsum(counts)
+    cum = np.cumsum(row_n)
     start = 0
     crossings = []  # (flat (layer, pixel) index, +-1) of every ray/triangle crossing
-    while start < len(f):
+    while start < len(row_n):
         base = cum[start - 1] if start else 0
         stop = int(np.searchsorted(cum, base + _MAX_PAIRS, side="right"))
         stop = max(stop, start + 1)
         sl = slice(start, stop)
-        crossings.append(_scan_chunk(v, f[sl], tri[sl], area2[sl], i0[sl], wx[sl], counts[sl], sign[sl],
-                                     steep_enough[sl], origin, p, nx, n_pix, mid_z, over))
+        crossings.append(_scan_chunk(row_tri[sl], row_iy[sl], row_ix[sl], row_n[sl], terms, tri, sign,
+                                     steep_enough, origin, p, nx, n_pix, mid_z, over))
         start = stop
     occ = _winding_occupancy(crossings, n_layers, n_pix).reshape(n_layers, ny, nx)
     over = over.reshape(n_layers + 1, n_pix)[:n_layers].reshape(n_layers, ny, nx)
@@ -132,32 +130,78 @@ def _rasterize_impl(v, f, mid_z, p, threshold_deg, thickness, pad_px):
     return LayerRaster(occ, over, origin, float(p), mid_z, np.asarray(thickness, dtype=np.float64))
 
 
-def _scan_chunk(v, f, tri, area2, i0, wx, counts, sign, steep_enough, origin, p, nx, n_pix, mid_z, over):
-    """Crossings of the pixel-centre rays with the chunk's triangles: ``(flat, sign)``, the (layer, pixel)
-    cell of each (layer = first middle above the crossing) and its winding step (k,) int8; marks the
-    crossings of flat down-facing triangles in ``over`` ((L + 1) * n_pix,) bool."""
-    total = int(counts.sum())
-    if total == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int8)
-    t = np.repeat(np.arange(len(f)), counts)
-    local = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
-    ix = i0[t, 0] + local % wx[t]
-    iy = i0[t, 1] + local // wx[t]
-    px = origin[0] + ix * p
-    py = origin[1] + iy * p
-    inside = np.ones(total, dtype=bool)
-    lam = np.empty((3, total))
+def _row_spans(tri: np.ndarray, i0: np.ndarray, i1: np.ndarray, origin: np.ndarray, p: float):
+    """Candidate pixels of each triangle, row by row: for every pixel row ``iy`` of a triangle's bounding box
+    (``i0`` .. ``i1`` : (m, 2) int pixel indices), the columns between where the row's centre line meets the
+    triangle's edges, one pixel wider each side (a superset of the centres inside; the exact test is in
+    :func:`_scan_chunk`), within the box; the whole box row when the line misses every edge.
+
+    tri : (m, 3, 3) float. Returns ``(tri_index, iy, ix_first, n_columns)``, each (R,) int64.
+    """
+    wy = np.maximum(i1[:, 1] - i0[:, 1] + 1, 0)
+    wx = np.maximum(i1[:, 0] - i0[:, 0] + 1, 0)
+    rows = np.flatnonzero(wy * wx)
+    wy = wy[rows]
+    row_tri = np.repeat(rows, wy)
+    row_iy = np.repeat(i0[rows, 1], wy) + (np.arange(int(wy.sum())) - np.repeat(np.cumsum(wy) - wy, wy))
+    y = origin[1] + row_iy * p
+    x_lo = np.full(len(y), np.inf)
+    x_hi = np.full(len(y), -np.inf)
+    for k in range(3):
+        xa, ya = tri[row_tri, k, 0], tri[row_tri, k, 1]
+        xb, yb = tri[row_tri, (k + 1) % 3, 0], tri[row_tri, (k + 1) % 3, 1]
+        meets = (y >= np.minimum(ya, yb)) & (y <= np.maximum(ya, yb))
+        flat = ya == yb
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = np.where(flat, xa, xa + (y - ya) / (yb - ya) * (xb - xa))
+        x_lo = np.where(meets, np.minimum(x_lo, np.where(flat, np.minimum(xa, xb), x)), x_lo)
+        x_hi = np.where(meets, np.maximum(x_hi, np.where(flat, np.maximum(xa, xb), x)), x_hi)
+    box0, box1 = i0[row_tri, 0], i1[row_tri, 0]
+    missed = ~(x_lo <= x_hi)
+    with np.errstate(invalid="ignore"):
+        first = np.where(missed, box0, np.maximum(np.ceil((x_lo - origin[0]) / p) - 1, box0)).astype(np.int64)
+        last = np.where(missed, box1, np.minimum(np.floor((x_hi - origin[0]) / p) + 1, box1)).astype(np.int64)
+    n = np.maximum(last - first + 1, 0)
+    return row_tri, row_iy, first, n
+
+
+def _edge_terms(v: np.ndarray, f: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Per triangle, for the edge opposite each vertex k taken in the canonical direction (lower vertex
+    index first, so both triangles sharing an edge test it identically): its first point's x, y, its
+    vector's x, y and the side of vertex k (the sign of the edge function there). Returns (3, 5, m) float."""
+    out = np.empty((3, 5, len(f)))
     for k in range(3):  # edge opposite vertex k: (k+1, k+2)
         a_idx = f[:, (k + 1) % 3]
         b_idx = f[:, (k + 2) % 3]
         swap = a_idx > b_idx
         lo_idx = np.where(swap, b_idx, a_idx)
         hi_idx = np.where(swap, a_idx, b_idx)
-        lo_x, lo_y = v[lo_idx, 0], v[lo_idx, 1]  # per triangle
+        lo_x, lo_y = v[lo_idx, 0], v[lo_idx, 1]
         dx, dy = v[hi_idx, 0] - lo_x, v[hi_idx, 1] - lo_y
+        out[k] = lo_x, lo_y, dx, dy, np.sign(dx * (tri[:, k, 1] - lo_y) - dy * (tri[:, k, 0] - lo_x))
+    return out
+
+
+def _scan_chunk(row_tri, row_iy, row_ix, row_n, terms, tri, sign, steep_enough, origin, p, nx, n_pix, mid_z,
+                over):
+    """Crossings of the pixel-centre rays with the triangles, over the candidate pixel rows of
+    :func:`_row_spans` (exact edge test, ties to the edge whose opposite vertex is on its positive side):
+    ``(flat, sign)``, the (layer, pixel) cell of each (layer = first middle above the crossing) and its
+    winding step (k,) int8; marks the crossings of flat down-facing triangles in ``over`` ((L + 1) * n_pix,)."""
+    total = int(row_n.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int8)
+    t = np.repeat(row_tri, row_n)
+    iy = np.repeat(row_iy, row_n)
+    ix = np.repeat(row_ix, row_n) + (np.arange(total) - np.repeat(np.cumsum(row_n) - row_n, row_n))
+    px = origin[0] + ix * p
+    py = origin[1] + iy * p
+    inside = np.ones(total, dtype=bool)
+    lam = np.empty((3, total))
+    for k in range(3):
+        lo_x, lo_y, dx, dy, sigma = terms[k]
         e = dx[t] * (py - lo_y[t]) - dy[t] * (px - lo_x[t])
-        # side of the opposite vertex, in the same canonical frame
-        sigma = np.sign(dx * (tri[:, k, 1] - lo_y) - dy * (tri[:, k, 0] - lo_x))[t]
+        sigma = sigma[t]
         se = sigma * e
         inside &= (se > 0) | ((se == 0) & (sigma > 0))
         lam[k] = se
