@@ -221,27 +221,64 @@ class _Cutter:
         self.shared = np.bincount([p.plane_id for p in self.patches], minlength=len(self.patches))
 
     def run(self, solids: list[Manifold]) -> tuple[list[Manifold], list[int]]:
-        """Split until every fragment holds one label; returns the fragments and their labels."""
+        """Split until every fragment holds one label; returns the fragments and their labels.
+
+        A label left without any fragment (its voxels joined to another label's only through material
+        thinner than a voxel, so no patch or contact plane separates them) is rescued once: the fragment
+        holding most of its voxels is split by a plane between its voxels and that fragment's label's
+        (:func:`_separating_plane`), and the pieces are split on as usual.
+        """
         queue = [_Fragment(s, None, frozenset()) for s in solids]
-        frags, frag_label = [], []
+        done: list[tuple[_Fragment, int]] = []
+        rescued: set[int] = set()
+        while True:
+            self._drain(queue, done)
+            labels_done = {l for _, l in done}
+            sizes = np.bincount(self.vox.label, minlength=self.vox.k)
+            lost = [l for l in range(self.vox.k) if l not in labels_done and l not in rescued
+                    and sizes[l] >= self.min_voxels]
+            if not lost or len(rescued) >= self.max_aux:
+                break
+            label = lost[0]
+            rescued.add(label)
+            held = [int(np.count_nonzero(self.vox.label[f.voxels] == label)) for f, _ in done]
+            j = int(np.argmax(held)) if held else -1
+            if j < 0 or held[j] < self.min_voxels:
+                continue
+            frag, owner = done[j]
+            cut = _separating_plane(self.vox, frag.voxels, label, owner, self.patches, self.ups)
+            if cut is None:
+                continue
+            normal, offset = cut
+            snapped = self.snap.offset(normal, offset)
+            side = self.vox.centres[frag.voxels] @ normal > snapped
+            lab = self.vox.label[frag.voxels]
+            if side[lab == label].any() or not side[lab == owner].all():
+                snapped = offset  # the snapped plane would not keep the two labels apart: stay in the gap
+            del done[j]
+            self.n_aux += 1
+            queue.extend(self._split(frag, frag.voxels, normal, snapped, -self.n_aux,
+                                     f"separating cut {self.n_aux} (labels {label}|{owner})"))
+        return [f.solid for f, _ in done], [l for _, l in done]
+
+    def _drain(self, queue: list, done: list) -> None:
+        """Split the queued fragments until each holds one label; append (fragment, label) to ``done``."""
         while queue:
             frag = queue.pop()
             vidx = frag.voxels if frag.voxels is not None else _voxels_in(frag.solid, self.vox,
                                                                            np.arange(len(self.vox.label)))
+            frag.voxels = vidx
             counts = np.bincount(self.vox.label[vidx], minlength=self.vox.k)
             total = int(counts.sum())
             if total == 0:
-                frags.append(frag.solid)
-                frag_label.append(_nearest_label(frag.solid, self.vox, self.tree))
+                done.append((frag, _nearest_label(frag.solid, self.vox, self.tree)))
                 continue
             present = counts >= max(self.min_voxels, self.min_share * total)
             cut = self._next_cut(vidx, counts, present, frag.used)
             if cut is None:
-                frags.append(frag.solid)
-                frag_label.append(int(np.argmax(counts)))
+                done.append((frag, int(np.argmax(counts))))
                 continue
             queue.extend(self._split(frag, vidx, *cut))
-        return frags, frag_label
 
     def _best_patch(self, vidx: np.ndarray, present: np.ndarray, used: frozenset) -> int:
         """The unused patch between two present labels with the most voxel pairs inside; -1 if none."""
@@ -303,6 +340,34 @@ class _Cutter:
             else:
                 out.extend(_Fragment(c, _voxels_in(c, self.vox, pv), frag.used | {tag}) for c in comps)
         return out
+
+
+def _separating_plane(vox: Voxels, vidx: np.ndarray, a: int, b: int, patches: list, ups) -> tuple | None:
+    """(normal, offset) of a plane with label ``a``'s voxels (of ``vidx``) below it and label ``b``'s above,
+    in the middle of the widest gap between them, or None when no candidate normal leaves half a voxel.
+
+    Candidate normals: the 26 grid directions, both labels' up-vectors, the normals of ``a``'s patches
+    and the direction from ``a``'s centroid to ``b``'s.
+    """
+    lab = vox.label[vidx]
+    pa, pb = vox.centres[vidx[lab == a]], vox.centres[vidx[lab == b]]
+    if not len(pa) or not len(pb):
+        return None
+    steps = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if i or j or k], float)
+    cands = [steps, pb.mean(axis=0, keepdims=True) - pa.mean(axis=0, keepdims=True)]
+    if ups is not None:
+        cands.append(np.asarray(ups, float)[[a, b]])
+    cands += [np.array([p.normal, -np.asarray(p.normal)]) for p in patches if a in (p.a, p.b)]
+    normals = np.concatenate(cands)
+    length = np.linalg.norm(normals, axis=1)
+    normals = normals[length > 1e-12] / length[length > 1e-12, None]
+    top_a = (pa @ normals.T).max(axis=0)
+    low_b = (pb @ normals.T).min(axis=0)
+    gap = low_b - top_a
+    best = int(np.argmax(gap))
+    if gap[best] < 0.5 * vox.pitch:
+        return None
+    return normals[best], float(0.5 * (top_a[best] + low_b[best]))
 
 
 def _badness(meshes, planes, pitch, tol_share=0.01, cache: InterfaceCache | None = None):

@@ -36,6 +36,19 @@ from .threemf import PlateObject, plate_3mf_bytes
 DEFAULT_CLEARANCE_MM = 0.15
 
 
+_NO_VOLUME = "no volume left after the planar cuts (its voxels went to neighbouring parts)"
+
+
+def _missing_reason(label: int, counts: np.ndarray, patches: list) -> str:
+    """Why a label got no part: an island of the label grid (no voxel face shared with another part, so
+    no cut plane can separate it; e.g. a 1-voxel part of a BSP cover on a thin feature), or swallowed."""
+    if not any(label in (p.a, p.b) for p in patches):
+        n = int(counts[label]) if label < len(counts) else 0
+        return (f"no volume after the planar cuts: its {n} voxel{'s share' if n != 1 else ' shares'} no face with another "
+                f"part's (an island of the label grid), so no cut plane separates it from the part around it")
+    return _NO_VOLUME
+
+
 class ConnectorKind(Choice):
     PINS = "pins"
     NONE = "none"
@@ -82,14 +95,15 @@ class ExportResult:
     warnings: list[str]
     stats: dict
     n_labels: int = 0
+    missing: dict = field(default_factory=dict)  # label -> why it got no part
 
     def summary(self) -> dict:
         """The export fields for summary.json; ``parts`` has one entry per label, in label order (a
         label that got no volume from the cuts has ``file: null`` and a ``missing`` reason)."""
         by_index = {p.index: p.summary() for p in self.parts}
         n = max(self.n_labels, max(by_index, default=-1) + 1)
-        parts = [by_index.get(i, {"file": None, "volume_mm3": 0.0, "missing": "no volume left after the planar cuts "
-                                  "(its voxels went to neighbouring parts)"}) for i in range(n)]
+        parts = [by_index.get(i, {"file": None, "volume_mm3": 0.0, "missing": self.missing.get(i, _NO_VOLUME)})
+                 for i in range(n)]
         return {"parts": parts,
                 "pins": [{"file": p.file, "between": p.between, "diameter_mm": p.diameter_mm,
                           "length_mm": p.length_mm} for p in self.pins],
@@ -161,9 +175,13 @@ def _export_impl(mesh, labels, origin, pitch, ups, out_dir, kind, profile, plate
     total = float(abs(mesh.volume))
     solids = cut.manifolds
     keep = [i for i, m in enumerate(cut.meshes) if len(m.faces)]
-    for i in range(len(cut.meshes)):
-        if i not in keep:
+    counts = np.bincount(labels[labels >= 0].ravel(), minlength=len(cut.meshes))
+    missing = {i: _missing_reason(i, counts, cut.patches) for i in range(len(cut.meshes)) if i not in keep}
+    for i, why in missing.items():
+        if why is _NO_VOLUME:
             warnings.append(f"part {i + 1} got no volume from the cuts (its voxels went to neighbours)")
+        else:
+            warnings.append(f"part {i + 1} got {why}")
     t_cut = time.perf_counter()
     kept_meshes = [cut.meshes[i] for i in keep]
     # interfaces measured on the final parts (indices into all labels)
@@ -219,7 +237,7 @@ def _export_impl(mesh, labels, origin, pitch, ups, out_dir, kind, profile, plate
         plates = _write_plates(parts, pins, profile, centre, out_dir, warnings)
     stats = {"fragments": cut.fragments, "cut_planes": len(cut.planes), "patches": len(cut.patches),
              "input_volume_mm3": total, "timing_s": {"cut": t_cut - t0, "total": time.perf_counter() - t0}}
-    return ExportResult(parts, pins, plates, skipped, warnings, stats, len(cut.meshes))
+    return ExportResult(parts, pins, plates, skipped, warnings, stats, len(cut.meshes), missing)
 
 
 def _write_plates(parts, pins, profile, centre, out_dir, warnings) -> list[str]:
