@@ -235,8 +235,8 @@ def result_folders(folders, *, fingerprint: str | None, compare: str | None) -> 
         prints[str(folder)] = per_alt
         counts = "/".join(f"{len(p)}({alt.part_count})" for p, alt in zip(per_alt, result.alternatives))
         print(f"| {Path(folder).name} | {len(mesh.faces)} | {len(result.alternatives)} | {counts} | {t_all:.2f} | "
-              f"{t_cut:.2f} |", flush=True)
-    print(f"\ntotal export of all alternatives: {total:.2f} s")
+              f"{cpu:.2f} | {t_cut:.2f} |", flush=True)
+    print(f"\ntotal export of all alternatives: {total:.2f} s (CPU {total_cpu:.2f} s)")
     if fingerprint:
         Path(fingerprint).write_text(json.dumps(prints, indent=1))
     if compare:
