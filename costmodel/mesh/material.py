@@ -131,7 +131,7 @@ def _material_impl(r: LayerRaster, contour: np.ndarray, prof) -> ModelMaterial:
     n_per = max(int(prof.perimeters), 0)
     band_mm = (prof.external_perimeter_width_mm + max(n_per - 1, 0) * prof.extrusion_width_mm) if n_per else 0.0
     solid, top, islands = _solid_mask(occ, n_top, n_bot, prof.solid_infill_below_area_mm2 / px_area,
-                                                band_mm / r.pixel_mm)
+                                      band_mm / r.pixel_mm)
     occ_count = layer_counts(occ)
     area = occ_count * px_area
     occ_px = np.maximum(occ_count, 1)

@@ -127,11 +127,12 @@ def _dilate_layers(mask: np.ndarray, radius_px: float) -> np.ndarray:
     """Grow every layer of ``mask`` (L, ny, nx) by ~a disk of ``radius_px`` (in-plane only).
 
     The disk is approximated by the union of three rectangles (a wide, a tall and a square one
-    inscribed in it, :func:`_disk_rectangles`; radius under 2: the 4-neighbour cross), each a separable pair of window ORs (the running maximum
-    of a bool mask, pixels beyond the edges empty). The ORs are doubling shifted ORs (:func:`_window_ors`,
-    O(voxels log r)) on groups of layers laid out flat in cache-sized buffers with zero margins: ``r``
-    empty columns after each row, ``r`` empty rows after each layer and an empty layer in front, so an x
-    shift is a flat shift by 1 and a y shift one by the row pitch. Returns (L, ny, nx) bool.
+    inscribed in it, :func:`_disk_rectangles`; radius under 2: the 4-neighbour cross), each a separable
+    pair of window ORs (the running maximum of a bool mask, pixels beyond the edges empty). The ORs are
+    doubling shifted ORs (:func:`_window_ors`, O(voxels log r)) on groups of layers laid out flat in
+    cache-sized buffers with zero margins: ``r`` empty columns after each row, ``r`` empty rows after each
+    layer and an empty layer in front, so an x shift is a flat shift by 1 and a y shift one by the row
+    pitch. Returns (L, ny, nx) bool.
     """
     if radius_px < 0.5:
         return mask.copy()
