@@ -262,7 +262,7 @@ def _support_box(contact: np.ndarray, n_top_gap: int, r: LayerRaster, prof, grid
     8-neighbour islands. Returns ``(n_box, (y0, y1), (x0, x1))``; n_box = 0 when nothing projects."""
     n_layers, ny, nx = contact.shape
     proj = contact[1 + n_top_gap:]
-    layers = np.flatnonzero(proj.any(axis=(1, 2)))
+    layers = np.flatnonzero(layer_counts(proj))
     if len(layers) == 0:
         return 0, (0, 0), (0, 0)
     foot = proj[layers[0]:layers[-1] + 1].any(axis=0)
@@ -308,7 +308,7 @@ def _support_impl(r: LayerRaster, prof) -> SupportResult:
     contact = over
     if CONTACT_MARGIN_MM > 0 and over.any():
         step_mm = h_nom / np.tan(np.radians(max(prof.effective_threshold_deg, 1e-3)))
-        ks = np.nonzero(over.any(axis=(1, 2)))[0]
+        ks = np.flatnonzero(layer_counts(over))
         ks = ks[ks >= 1]
         below = _dilate_layers(occ[ks - 1], min(step_mm, prof.support_xy_gap_mm) / p)
         contact = over.copy()
