@@ -91,11 +91,14 @@ def add_pipeline_options(parser: argparse.ArgumentParser, *, exporting: bool = T
     g.add_argument("--seed", type=int, default=d.seed)
     g.add_argument("--planar-cuts", type=int, default=d.planar_cuts,
                    help=f"try the N best single planar cuts as alternatives (default {d.planar_cuts}; 0: the paper's covers only)")
-    g.add_argument("--bsp", action="store_true",
-                   help="3D: also cover with the atoms of a recursive planar-cut search (not in the paper; "
-                        "finds 3+ part answers where one cut is not enough; seconds to tens of seconds more)")
+    bsp = g.add_mutually_exclusive_group()
+    bsp.add_argument("--bsp", dest="bsp", action="store_const", const=True, default=None,
+                     help="3D: always also cover with the atoms of a recursive planar-cut search (not in the paper; "
+                          "finds 3+ part answers where one cut is not enough). Default: only when no answer of "
+                          "the paper's stages or the planar cuts is nearly support-free (seconds to a minute more)")
+    bsp.add_argument("--no-bsp", dest="bsp", action="store_const", const=False, help="3D: never search")
     g.add_argument("--part-cost", type=float, default=d.part_cost_mm3, metavar="MM3",
-                   help=f"--bsp: what one more part is worth, in mm³ of support (default {d.part_cost_mm3:g})")
+                   help=f"BSP covers: what one more part is worth, in mm³ of support (default {d.part_cost_mm3:g})")
     g.add_argument("--strict-pyramidal", action="store_true",
                    help="3D: only the paper's strict pyramidality (default: also covers whose parts' overhangs "
                         "stay within the profile's printable slope)")

@@ -81,8 +81,9 @@ class Params:
     slope_deg: float | None = None
     planar_cuts: int = 4  # the best single planar cuts added as alternatives (0: none; see solutions.planar_cuts)
     # not in the paper: covers over the atoms of a recursive planar-cut search (bsp.bsp_solutions), under
-    # "least support + part_cost_mm3 per part"; 3D, opt-in (seconds to tens of seconds per model)
-    bsp: bool = False
+    # "least support + part_cost_mm3 per part"; 3D. None ("auto"): searched only when no alternative of the
+    # paper's stages and the planar cuts is nearly support-free by the proxy (_bsp_worth_it); True: always
+    bsp: bool | None = None
     part_cost_mm3: float = 50.0
 
     def __post_init__(self):
@@ -260,10 +261,12 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
     if params.planar_cuts:
         solutions.extend(cut_solution(grid, c, whole_waste=whole_waste_cells, cell_vol=cell_vol, grids=grids)
                          for c in planar_cuts(grid, ups, params.planar_cuts, reach, grids))
-    if params.bsp and grid.dim == 3:
+    bsp_reach = reach if reach is not None else reach_cells(45.0)  # strict mode: a common printable slope
+    bsp_run = grid.dim == 3 and (params.bsp or params.bsp is None
+                                 and _bsp_worth_it(grid, ups, grids, solutions, bsp_reach, whole_pym))
+    if bsp_run:
         from .bsp import bsp_solutions
 
-        bsp_reach = reach if reach is not None else reach_cells(45.0)  # strict mode: a common printable slope
         solutions.extend(bsp_solutions(grid, ups, reach=bsp_reach, grids=grids, part_cost_mm3=params.part_cost_mm3,
                                        max_parts=params.max_parts, time_limit_s=params.time_limit_s, seed=params.seed,
                                        whole_waste=whole_waste_cells))
@@ -288,12 +291,36 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         "up_vectors": int(2 * m),
         "k_tried": [int(k) for k in ks],
         "slope_alternatives": int(counts_slope),
+        "bsp_searched": bool(bsp_run),
     }
     w_up = ups[int(wpym.argmax())]
     return Decomposition(shape=shape, grid=grid, ups=ups, best=solutions[0], alternatives=solutions,
                          counts=counts, timing_s=timing, whole_pyramidality=whole_pym,
                          whole_waste=whole_waste_cells * cell_vol, whole_up=w_up, grids=grids,
                          slope_deg=params.slope_deg)
+
+
+BSP_GATE = 0.05  # bsp "auto": searched unless an alternative leaves <= this share of the whole's support proxy
+
+
+def _bsp_worth_it(grid, ups: np.ndarray, grids: DirectionGrids, solutions: list[Solution], reach: float,
+                  whole_pym: float) -> bool:
+    """``--bsp`` auto: is the planar-cut search worth its seconds? Not when the whole is already pyramidal
+    (pym >= 0.95), nor when an alternative found so far needs at most :data:`BSP_GATE` of the support
+    the whole needs in its best orientation, both by the proxy of :mod:`.partcost` (slope-aware
+    deficit cells along each part's own up-vector; the whole along every up-vector)."""
+    from .partcost import support_cells
+    from .slope import slope_measures
+
+    if whole_pym >= 0.95:
+        return False
+    whole = support_cells(grid, np.ones((1, grid.n), dtype=bool), ups, reach=reach, grids=grids)[0]
+    whole_cells = int(whole[whole >= 0].min()) if (whole >= 0).any() else 0
+    if whole_cells <= 0:
+        return False
+    residual = min((sum(slope_measures(grids(p.up), p.mask, reach)[1] for p in s.parts)
+                    for s in solutions if s.part_count >= 2), default=whole_cells)
+    return residual > BSP_GATE * whole_cells
 
 
 def _covers_with_threshold(cands, params: Params, whole_pym: float, *, mode: CoverMode = CoverMode.EXACT,
