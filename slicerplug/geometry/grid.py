@@ -26,7 +26,8 @@ class BaseGrid:
     sample_id : (nx, ny[, nz]) int32 — index into ``samples`` or -1 outside
     samples : (n, d) float — centres of the occupied cells
     sample_index : (n, d) int — grid index of each sample
-    inside : optional ``inside(R, cell_centres_rot) -> (c,) bool`` — exact occupancy of cell centres
+    inside : optional ``inside(R, axes, dims) -> (c,) bool`` — exact occupancy of the centres of a rotated
+        raster (``axes[a]`` : (dims[a],) centre coordinates along rotated axis a; cells in C order)
         given in the frame of rotation ``R``; rotated rasters then follow the true boundary instead
         of the staircase of the axis-aligned grid
     """
@@ -144,9 +145,9 @@ def polygon_inside(polygon):
 
     shapely.prepare(polygon)
 
-    def inside(R: np.ndarray, qc: np.ndarray, dims) -> np.ndarray:
-        x = qc @ R
-        return shapely.contains_xy(polygon, x[:, 0], x[:, 1])
+    def inside(R: np.ndarray, axes, dims) -> np.ndarray:
+        x = _rotated_centres(axes, R)
+        return shapely.contains_xy(polygon, x[0].ravel(), x[1].ravel())
 
     return inside
 
@@ -154,8 +155,8 @@ def polygon_inside(polygon):
 def mesh_inside(vertices: np.ndarray, faces: np.ndarray, pitch: float):
     """Exact occupancy test for :class:`BaseGrid` from a closed mesh (voxelised in the rotated frame)."""
 
-    def inside(R: np.ndarray, qc: np.ndarray, dims) -> np.ndarray:
-        occ, _ = voxelize_mesh(vertices @ R.T, faces, pitch, origin=qc[0], dims=dims)
+    def inside(R: np.ndarray, axes, dims) -> np.ndarray:
+        occ, _ = voxelize_mesh(vertices @ R.T, faces, pitch, origin=np.array([a[0] for a in axes]), dims=dims)
         return occ.ravel()
 
     return inside
@@ -246,10 +247,32 @@ class DirectionGrids:
         return dg
 
 
+def _rotated_centres(axes, R: np.ndarray) -> list[np.ndarray]:
+    """Base-frame coordinates of the centres of a rotated raster, one broadcast array per base axis.
+
+    axes : d arrays, ``axes[a]`` (dims[a],) the centres along rotated axis a; R : (d, d) rows = rotated axes.
+    Returns d arrays of shape ``dims``: ``x_b = sum_a axes[a] * R[a, b]`` (no (cells, d) temporaries).
+    """
+    d = len(axes)
+    out = []
+    for b in range(d):
+        acc = None
+        for a in range(d):
+            shape = [1] * d
+            shape[a] = -1
+            term = (axes[a] * R[a, b]).reshape(shape)
+            acc = term if acc is None else acc + term
+        out.append(acc)
+    return out
+
+
 def direction_grid(grid: BaseGrid, up: np.ndarray, *, mask: np.ndarray | None = None) -> DirectionGrid:
     """Re-rasterise the (optionally masked) samples of ``grid`` in the frame of ``up``.
 
     mask : (n,) bool — keep only these samples (others are outside).
+    Each rotated cell takes the sample of the base cell its centre falls in (nearest centre), or, where
+    the exact test ``grid.inside`` says the centre is inside but that base cell is empty, the nearest
+    sample; every sample keeps at least the rotated cell it falls in.
     """
     R = frame(up)
     pitch = grid.pitch
@@ -257,19 +280,23 @@ def direction_grid(grid: BaseGrid, up: np.ndarray, *, mask: np.ndarray | None = 
     lo = q.min(axis=0) - pitch
     dims = np.ceil((q.max(axis=0) + pitch - lo) / pitch).astype(int) + 1
     axes = [lo[a] + pitch * (np.arange(dims[a]) + 0.5) for a in range(grid.dim)]
-    mesh = np.meshgrid(*axes, indexing="ij")
-    qc = np.stack([m.ravel() for m in mesh], axis=1)
-    x = qc @ R
-    bidx = np.rint((x - grid.origin) / pitch).astype(np.int64)
-    inb = np.all((bidx >= 0) & (bidx < np.array(grid.occ.shape)), axis=1)
-    cell_sample = np.full(len(qc), -1, dtype=np.int32)
-    cell_sample[inb] = grid.sample_id[tuple(bidx[inb].T)]
+    shape = np.array(grid.occ.shape)
+    flat = np.zeros(tuple(dims), dtype=np.int64)
+    inb = np.ones(tuple(dims), dtype=bool)
+    for b, xb in enumerate(_rotated_centres(axes, R)):
+        ib = np.rint((xb - grid.origin[b]) / pitch).astype(np.int64)
+        inb &= (ib >= 0) & (ib < shape[b])
+        flat = flat * shape[b] + ib
+    inb = inb.ravel()
+    cell_sample = np.full(inb.size, -1, dtype=np.int32)
+    cell_sample[inb] = grid.sample_id.ravel()[flat.ravel()[inb]]
     if grid.inside is not None:
-        exact = grid.inside(R, qc, tuple(dims))
+        exact = grid.inside(R, axes, tuple(dims))
         cell_sample[~exact] = -1
         lost = np.flatnonzero(exact & (cell_sample < 0))
         if len(lost):  # inside the shape but its nearest base cell is not: the nearest sample
-            _, j = grid.tree.query(x[lost], k=1)
+            x = np.stack([c.ravel()[lost] for c in _rotated_centres(axes, R)], axis=1)
+            _, j = grid.tree.query(x, k=1)
             cell_sample[lost] = j
     sc_idx = np.floor((q - lo) / pitch).astype(np.int64)
     sample_cell = np.ravel_multi_index(tuple(sc_idx.T), tuple(dims))
