@@ -151,10 +151,17 @@ def test_h_extruded(tmp_path):
     assert max(supports) <= 0.01 * whole, (supports, whole)
 
 
-def test_helix(tmp_path):
+@pytest.fixture(scope="module")
+def helix_export(tmp_path_factory):
+    """The helix decomposed and exported once for both helix tests (the cost model's raster is coarsened by
+    ``coarse_cost_model`` only inside tests; the pipeline does not use it)."""
     mesh = square_helix()
-    alt, res, files, out = _decompose_and_export(mesh, tmp_path)
-    supports = _check_export(mesh, alt, res, files, out, flat_base="snapped")
+    return (mesh, *_decompose_and_export(mesh, tmp_path_factory.mktemp("helix")))
+
+
+def test_helix(helix_export):
+    mesh, alt, res, files, out = helix_export
+    _check_export(mesh, alt, res, files, out, flat_base="snapped")
     assert sum(1 for p in res.parts if p.up_source != "input") >= 2  # some parts stand on a cut face
     assert _support(mesh) > 500.0
 
@@ -162,9 +169,8 @@ def test_helix(tmp_path):
 @pytest.mark.xfail(strict=True, reason="the helix's parts print along the voxel decomposition's up-vectors "
                    "(up_source 'input': no flat face within 10 degrees), on the coil's sloped underside, though "
                    "the cost model finds a support-free orientation for most of them")
-def test_helix_parts_print_without_support(tmp_path):
-    mesh = square_helix()
-    alt, res, files, out = _decompose_and_export(mesh, tmp_path)
+def test_helix_parts_print_without_support(helix_export):
+    mesh, alt, res, files, out = helix_export
     whole = _support(mesh)
     for p, m in zip(res.parts, files):
         low = m.vertices[m.faces][:, :, 2].max(axis=1) < 1e-4
