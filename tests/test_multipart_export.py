@@ -35,8 +35,8 @@ from slicerplug.testing import paperlike
 
 # Small runs; CP-SAT's limit is far above what these covers need (a solve stopped by its time limit would
 # make the answer depend on the machine's load).
-PARAMS = Params(samples=2000, directions=24, threshold=0.9, max_parts=6, time_limit_s=10.0, planar_cuts=0)
-PARAMS_H = Params(samples=3000, directions=24, max_parts=6, time_limit_s=10.0, planar_cuts=0)
+PARAMS = Params(samples=2000, directions=24, threshold=0.9, max_parts=6, time_limit_s=10.0, planar_cuts=0, bsp=False)
+PARAMS_H = Params(samples=3000, directions=24, max_parts=6, time_limit_s=10.0, planar_cuts=0, bsp=False)
 
 
 def _mesh(man: Manifold) -> trimesh.Trimesh:
