@@ -179,3 +179,17 @@ def test_the_bsp_covers_reach_the_ranking():
     assert sols
     kept = pareto_alternatives(SimpleNamespace(alternatives=sols, grid=grid, grids=grids, slope_deg=45.0))
     assert any(s.source == "bsp_cover" for s in kept)
+
+
+def test_islands_of_the_voxel_grid_join_the_nearest_atom():
+    """A voxel that shares no face with any other (a hoof thinner than a voxel) is no atom of its own:
+    else every cover must take it as one more part, which the exact cut then drops."""
+    from slicerplug.geometry.grid import base_grid
+
+    occ = np.zeros((12, 12, 12), dtype=bool)
+    occ[1:9, 1:9, 1:9] = True
+    occ[10, 10, 10] = True  # diagonal neighbour of nothing: an island
+    occ[10, 1, 1] = True  # two voxels away from the block along x
+    grid = base_grid(occ, np.zeros(3), 1.0)
+    atoms = plane_atoms(grid, [])
+    assert atoms.max() == 0  # one atom: the block with both islands

@@ -377,7 +377,30 @@ def plane_atoms(grid: BaseGrid, planes: list[Plane], *, min_fraction: float = 0.
         code = code.reshape(-1).astype(np.int64)
     else:
         code = np.zeros(n, dtype=np.int64)
-    return _components(code, _neighbour_pairs(grid), min_size=max(int(min_fraction * n), 4))
+    min_size = max(int(min_fraction * n), 4)
+    return _join_islands(_components(code, _neighbour_pairs(grid), min_size=min_size), grid.samples,
+                         min_size=min_size)
+
+
+def _join_islands(atom_of: np.ndarray, samples: np.ndarray, *, min_size: int) -> np.ndarray:
+    """Atoms still smaller than ``min_size`` after :func:`_components` share no face with any other atom
+    (islands of the voxel grid: hooves or ears thinner than a voxel); each joins the atom of the nearest
+    sample outside it. Left alone, every cover had to take each island as a part of its own (a cow's
+    8-part cover was 3 parts and five 1-2 voxel islands, which the exact cut then drops)."""
+    size = np.bincount(atom_of, minlength=int(atom_of.max()) + 1)
+    small = np.flatnonzero(size < min_size)
+    if len(small) == 0 or len(small) == len(size):
+        return atom_of
+    from scipy.spatial import cKDTree
+
+    keep = ~np.isin(atom_of, small)
+    tree = cKDTree(samples[keep])
+    lost = np.flatnonzero(~keep)
+    _, j = tree.query(samples[lost], k=1)
+    out = atom_of.copy()
+    out[lost] = atom_of[np.flatnonzero(keep)[j]]
+    _, dense = np.unique(out, return_inverse=True)
+    return dense.reshape(-1).astype(atom_of.dtype)
 
 
 # ----------------------------------------------------------------------------- 3. candidates
