@@ -197,11 +197,7 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
     found_overlap: dict[int, _Found] = {}
     n_blocks_seen, n_cand_seen, n_pruned_seen, ups_seen = {}, {}, {}, {}
     for ki, k in enumerate(ks):
-        labels = blk.ncut_labels(spec, cell_size.astype(float), k, seed=params.seed)[cell_of_sample]
-        labels = blk.connected_blocks(labels, grid.sample_id, min_size=min_block)
-        planes = blk.interfaces(labels, grid.samples, grid.sample_id)
-        labels = blk.refine_by_planes(labels, grid.samples, planes, reach=3.0 * grid.pitch)
-        labels = blk.connected_blocks(labels, grid.sample_id, min_size=min_block)
+        labels = _blocks(grid, spec, cell_size, cell_of_sample, k, min_block=min_block, seed=params.seed)
         B = int(labels.max()) + 1
         block_ups = block_up_vectors(labels, base_parts, part_column, B, 2 * m, min_share=params.block_up_share)
         prof = block_profiles(dgrids, labels, B)
@@ -217,23 +213,7 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
     if not found:
         raise DecompositionError(f"{shape.path}: no cover found for any cluster count")
     if reach is not None:
-        # issue 5 item 5: the same covers with the slope-aware candidate test, on the block sets of
-        # the cluster counts that gave the strict covers (the others gave nothing worth keeping)
-        # the point is fewer parts: up to 4 (the strict covers have the rest), and a short CP-SAT time
-        # limit — with many alike slope-aware parts, proving that a part count has no cover is slow
-        # limit — with many alike slope-aware parts, proving that a part count has no cover is slow; a
-        # block set of more than SLOPE_MAX_BLOCKS blocks is not tried (a <= 4-part cover of it would need
-        # candidates spanning many blocks; on a spool of 26-30 NCut blocks each threshold cost ~4 s of
-        # proofs that none exists, ~70 s in all, for no alternative)
-        sparams = replace(params, time_limit_s=min(params.time_limit_s, 1.0),
-                          max_parts=min(params.max_parts, max(found), 4))
-        for labels, cands, k in {id(f.labels): (f.labels, f.cands, f.k) for f in found.values()}.values():
-            if cands.members.shape[1] > SLOPE_MAX_BLOCKS:
-                continue
-            scands = _slope_candidates(cands, *candidate_slope_pym(dgrids, labels, cands.members, cands.pym_all,
-                                                                   reach=reach))
-            covers, y = _covers_with_threshold(scands, sparams, whole_pym, beyond_cap=False)
-            _keep_least_waste(found_slope, covers, scands, y, labels, k)
+        found_slope = _slope_covers(found, dgrids, params, whole_pym, reach)
     lap("candidates_covers")
 
     progress.stage("parts")
@@ -258,9 +238,11 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         if sol.part_count > 1 and not any(np.array_equal(sol.labels, o) for o in strict_labels):
             sol.source = "slope_cover"
             solutions.append(sol)
+    lap("parts")
     if params.planar_cuts:
         solutions.extend(cut_solution(grid, c, whole_waste=whole_waste_cells, cell_vol=cell_vol, grids=grids)
                          for c in planar_cuts(grid, ups, params.planar_cuts, reach, grids))
+    lap("planar_cuts")
     bsp_reach = reach if reach is not None else reach_cells(45.0)  # strict mode: a common printable slope
     bsp_run = grid.dim == 3 and (params.bsp or params.bsp is None
                                  and _bsp_worth_it(grid, ups, grids, solutions, bsp_reach, whole_pym))
@@ -270,6 +252,7 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         solutions.extend(bsp_solutions(grid, ups, reach=bsp_reach, grids=grids, part_cost_mm3=params.part_cost_mm3,
                                        max_parts=params.max_parts, time_limit_s=params.time_limit_s, seed=params.seed,
                                        whole_waste=whole_waste_cells))
+    lap("bsp")
     if not any(s.part_count == 1 for s in solutions):
         # printing it whole is always an option (the cost model's ranking needs it as the reference)
         solutions.append(whole_solution(grid, ups, wpym, whole_waste_cells, cell_vol))
@@ -277,7 +260,6 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
     if whole_pym >= (params.threshold or 0.95):
         # already pyramidal: printing it whole wastes (almost) nothing; that is the answer
         solutions.sort(key=lambda s: (s.part_count != 1, -s.pd_score))
-    lap("parts")
     counts_slope = sum(1 for s in solutions if s.source == "slope_cover")
     timing["total"] = round(time.perf_counter() - t0, 4)
     # the paper's quantities (Table 1: #c, #b, #p) of its best cover, even when a planar cut ranks first
@@ -321,6 +303,39 @@ def _bsp_worth_it(grid, ups: np.ndarray, grids: DirectionGrids, solutions: list[
     residual = min((sum(slope_measures(grids(p.up), p.mask, reach)[1] for p in s.parts)
                     for s in solutions if s.part_count >= 2), default=whole_cells)
     return residual > BSP_GATE * whole_cells
+
+
+def _blocks(grid, spec, cell_size: np.ndarray, cell_of_sample: np.ndarray, k: int, *, min_block: int,
+            seed: int) -> np.ndarray:
+    """§4.2 blocks for cluster count ``k``: NCut of the cells, connected pieces (slivers below ``min_block``
+    samples merged), boundaries refined to their best-fit planes. Returns (n,) int block of each sample."""
+    labels = blk.ncut_labels(spec, cell_size.astype(float), k, seed=seed)[cell_of_sample]
+    labels = blk.connected_blocks(labels, grid.sample_id, min_size=min_block)
+    planes = blk.interfaces(labels, grid.samples, grid.sample_id)
+    labels = blk.refine_by_planes(labels, grid.samples, planes, reach=3.0 * grid.pitch)
+    return blk.connected_blocks(labels, grid.sample_id, min_size=min_block)
+
+
+def _slope_covers(found: dict[int, _Found], dgrids, params: Params, whole_pym: float,
+                  reach: float) -> dict[int, _Found]:
+    """Issue 5 item 5: the covers again with the slope-aware candidate test, on the block sets of the
+    cluster counts that gave the strict covers (the others gave nothing worth keeping).
+
+    The point is fewer parts: up to 4 (the strict covers have the rest), with a short CP-SAT time limit
+    (with many alike slope-aware parts, proving that a part count has no cover is slow); a block set of
+    more than SLOPE_MAX_BLOCKS blocks is not tried (a <= 4-part cover of it would need candidates spanning
+    many blocks; on a spool of 26-30 NCut blocks that cost ~70 s of proofs for no alternative)."""
+    out: dict[int, _Found] = {}
+    sparams = replace(params, time_limit_s=min(params.time_limit_s, 1.0),
+                      max_parts=min(params.max_parts, max(found), 4))
+    for labels, cands, k in {id(f.labels): (f.labels, f.cands, f.k) for f in found.values()}.values():
+        if cands.members.shape[1] > SLOPE_MAX_BLOCKS:
+            continue
+        scands = _slope_candidates(cands, *candidate_slope_pym(dgrids, labels, cands.members, cands.pym_all,
+                                                               reach=reach))
+        covers, y = _covers_with_threshold(scands, sparams, whole_pym, beyond_cap=False)
+        _keep_least_waste(out, covers, scands, y, labels, k)
+    return out
 
 
 def _covers_with_threshold(cands, params: Params, whole_pym: float, *, mode: CoverMode = CoverMode.EXACT,
