@@ -69,7 +69,8 @@ def run(dim: int, n: int, seed: int, samples: int | None = None, directions: int
         shape = shape_from_polygon(geom, name=f"{truth.family}-{i}") if dim == 2 else \
             shape_from_mesh(geom, name=f"{truth.family}-{i}")
         t = time.perf_counter()
-        extra = {} if planar_cuts is None else {"planar_cuts": planar_cuts}
+        # --planar-cuts 0: the paper's covers only, so no BSP covers either
+        extra = {} if planar_cuts is None else {"planar_cuts": planar_cuts, **({"bsp": False} if planar_cuts == 0 else {})}
         params = Params(seed=0, samples=samples, directions=directions, **extra)
         if ranked:  # what `slicerplug decompose` does: slope-aware covers, cost-model ranking (3D)
             params = slope_params(params, dim)
@@ -140,7 +141,7 @@ def main() -> None:
     ap.add_argument("--ranked", action="store_true",
                     help="3D as `slicerplug decompose` runs it: slope-aware covers and the cost-model ranking")
     ap.add_argument("--planar-cuts", type=int, default=None,
-                    help="override Params.planar_cuts (0: the paper's covers only, no planar-cut alternatives)")
+                    help="override Params.planar_cuts (0: the paper's covers only: no planar-cut or BSP alternatives)")
     ap.add_argument("--cells", action="store_true",
                     help="only the §4.1 cell counts at n and 2n (2D n = 5000, 3D n = 10000) on the same shapes")
     args = ap.parse_args()

@@ -2,7 +2,8 @@
 
 Every test here fails when a stage goes inert: cells that are nearly the samples, blocks that carry
 every up-vector, an overlapping cover that never overlaps (or is worse than the exact one), covers
-that only succeed because of the planar-cut alternatives (all end-to-end runs use planar_cuts=0).
+that only succeed because of the planar-cut or BSP alternatives (all end-to-end runs use planar_cuts=0,
+bsp=False).
 """
 from __future__ import annotations
 
@@ -116,7 +117,7 @@ def test_block_up_vectors_of_a_t():
 
 
 def test_candidate_enumeration_is_pruned_by_up_vectors():
-    d = decompose(shape_from_polygon(plus()), Params(samples=3000, planar_cuts=0))
+    d = decompose(shape_from_polygon(plus()), Params(samples=3000, planar_cuts=0, bsp=False))
     c = d.counts
     assert c["subsets_pruned_by_ups"] > 0
     _stages_alive(d)
@@ -130,8 +131,8 @@ def exact_and_overlap():
     out = {}
     for name, geom in (("star", star()), ("plus", plus()), ("H", letter_h())):
         shape = shape_from_polygon(geom)
-        out[name] = (geom, decompose(shape, Params(samples=3000, planar_cuts=0)),
-                     decompose(shape, Params(samples=3000, planar_cuts=0, overlap=True)))
+        out[name] = (geom, decompose(shape, Params(samples=3000, planar_cuts=0, bsp=False)),
+                     decompose(shape, Params(samples=3000, planar_cuts=0, bsp=False, overlap=True)))
     return out
 
 
@@ -195,7 +196,7 @@ def _first_2pd_case(family):
 @pytest.mark.parametrize("family", ["mushroom", "house", "letter_h", "hourglass"])
 def test_covers_alone_find_the_2pd(family):
     geom = _first_2pd_case(family)
-    d = decompose(shape_from_polygon(geom), Params(planar_cuts=0))
+    d = decompose(shape_from_polygon(geom), Params(planar_cuts=0, bsp=False))
     assert d.best.part_count == 2 and d.best.source == "cover"
     assert d.best.saving > 0.9
     _judge_2d(geom, d, d.best)
@@ -206,7 +207,7 @@ def test_covers_alone_double_i_beam_three_parts():
     """Three flanges joined by two webs: no 2 pyramidal parts, 3 exist (two inverted Ts and a flange)."""
     geom = aff.rotate(shapely.union_all([shapely.box(-4, 0, 4, 2), shapely.box(-1, 2, 1, 7), shapely.box(-4, 7, 4, 9),
                                          shapely.box(-1, 9, 1, 14), shapely.box(-4, 14, 4, 16)]), 27, origin=(0, 0))
-    d = decompose(shape_from_polygon(geom), Params(planar_cuts=0))
+    d = decompose(shape_from_polygon(geom), Params(planar_cuts=0, bsp=False))
     three = [s for s in d.alternatives if s.part_count == 3]
     assert three and three[0].saving > 0.9
     _judge_2d(geom, d, three[0])
@@ -218,7 +219,7 @@ def test_covers_alone_3d_mushroom():
     rng = np.random.default_rng(5)
     mesh.apply_transform(np.block([[synthetic.random_rotation(rng, 3), np.array([[3.0], [-7.0], [11.0]])],
                                    [np.zeros((1, 3)), np.ones((1, 1))]]))
-    d = decompose(shape_from_mesh(mesh), Params(samples=8000, planar_cuts=0))
+    d = decompose(shape_from_mesh(mesh), Params(samples=8000, planar_cuts=0, bsp=False))
     assert d.best.part_count == 2 and d.best.source == "cover"
     assert min(p.pyramidality for p in d.best.parts) >= 0.9
     _stages_alive(d)
