@@ -1,7 +1,8 @@
 """Candidates from a recursive planar-cut search (BSP), covered exactly: the ``bsp_cover`` alternatives.
 
 Not in the paper: BSP as in Chopper (Luo et al. 2012) and Karasik et al. 2019, on the paper's voxel
-samples, feeding the paper's exact cover (§4.4, :func:`.cover.solve_covers`); issue 14 items 1–2.
+samples, feeding the paper's exact cover (§4.4, :func:`.cover.solve_covers`) with candidates where one
+planar cut is not enough.
 
 1. **Search** (:func:`bsp_search`). A *piece* is a connected set of samples (face-connected on the base
    grid); it costs its support proxy ``s(P) = min_u slope_deficit(P, u)`` (cells, :mod:`.partcost`) over
@@ -502,8 +503,8 @@ def bsp_solutions(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: Direc
     """The BSP covers as :class:`~.solutions.Solution` alternatives (``source = "bsp_cover"``), 2+ parts.
 
     Not in the paper: candidates from a recursive planar-cut search (Karasik et al. 2019), chosen by the
-    paper's exact cover (§4.4) under "least total support + ``part_cost_mm3`` per part" (issue 14 items
-    1–2; see the module docstring).
+    paper's exact cover (§4.4) under "least total support + ``part_cost_mm3`` per part" (see the module
+    docstring).
 
     grid : the samples (:func:`.sampling.shape_grid`); ups : (2m, d) §4.1 up-vectors (:func:`.sampling.shape_ups`)
     reach : :func:`.slope.reach_cells` of the profile's printable slope

@@ -129,7 +129,7 @@ def block_up_vectors(block_of_sample: np.ndarray, base_parts: np.ndarray, part_c
 
     The paper's set is the union of its cells' up-vectors (those whose vote survives sharpening);
     every sample votes along every up-vector for *some* base whose maximal part contains it, so that
-    union holds nearly every up-vector of every block (issue 13: 98-100 %) and prunes nothing. A
+    union holds nearly every up-vector of every block (measured: 98-100 %) and prunes nothing. A
     block that no up-vector reaches ``min_share`` for keeps its best-covered up-vector(s).
     Returns (B, 2m) bool.
     """

@@ -1,7 +1,7 @@
 """Support cost of candidate parts along admissible up-vectors: the proxy the BSP cover minimises.
 
-Not in the paper (its objective is the voxel deficit of eq. 4–5); issue 14 item 1: every candidate part
-is costed by the support an FDM slicer would print for it, along each of its admissible up-vectors.
+Not in the paper (its objective is the voxel deficit of eq. 4–5): every candidate part is costed by the
+support an FDM slicer would print for it, along each of its admissible up-vectors.
 
 The proxy is the slope-aware deficit of :mod:`.slope` (a cell of a layer overhangs when no cell of the
 layer below lies within ``reach`` cells, ``reach = 1 / tan(printable slope)``; its support column runs

@@ -76,7 +76,7 @@ class Params:
     sharpen_directions: int = 4
     base_share: float = 0.1
     block_up_share: float = 0.6
-    # slope-aware candidates (issue 5 item 5): surfaces at least this steep from the horizontal print
+    # slope-aware candidates (not in the paper): surfaces at least this steep from the horizontal print
     # without support; their covers are added as alternatives. None: the paper's strict pyramidality only
     slope_deg: float | None = None
     planar_cuts: int = 4  # the best single planar cuts added as alternatives (0: none; see solutions.planar_cuts)
@@ -318,7 +318,7 @@ def _blocks(grid, spec, cell_size: np.ndarray, cell_of_sample: np.ndarray, k: in
 
 def _slope_covers(found: dict[int, _Found], dgrids, params: Params, whole_pym: float,
                   reach: float) -> dict[int, _Found]:
-    """Issue 5 item 5: the covers again with the slope-aware candidate test, on the block sets of the
+    """The covers again with the slope-aware candidate test (not in the paper), on the block sets of the
     cluster counts that gave the strict covers (the others gave nothing worth keeping).
 
     The point is fewer parts: up to 4 (the strict covers have the rest), with a short CP-SAT time limit

@@ -9,7 +9,7 @@ Not part of the paper's pipeline; its results compete with the covers as alterna
   2-part pyramidal decomposition (§5's 2PD shapes). Scanned over the §4.1 base directions at 9
   heights, then refined around the best cuts at a third of a pitch;
 - ``slope``: the slope-aware deficit (:mod:`.slope`), the support an FDM slicer would print, over the
-  axis-normal planes of the input frame (the strong simple baseline of issue 5: whole-model axes
+  axis-normal planes of the input frame (the strong simple baseline: whole-model axes
   are what a person would cut along) at 17 heights, refined the same way.
 
 The best few distinct cuts are returned best first; the cost model then ranks them with the covers

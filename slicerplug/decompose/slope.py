@@ -3,7 +3,7 @@
 The paper's pyramidality (eq. 3–4) counts every empty cell under a part, so a 45° chamfer on the
 underside is as bad as a flat overhang of the same volume. An FDM printer bridges neither, but it
 prints a slope that steps out by at most ``reach`` layer widths per layer without support (the paper's
-own future work, §6; issue 5 item 5). On the rotated raster of an up-vector (axis 0 = up, one row
+own future work, §6). On the rotated raster of an up-vector (axis 0 = up, one row
 per layer) a cell in row ``h`` overhangs when no cell of row ``h - 1`` lies within ``reach`` cells of
 it horizontally; the support it needs is the empty column below it down to the next material or to
 the base plane. The slope deficit is the number of those support cells, and
