@@ -36,8 +36,10 @@ class Options:
     rank : how the cost model orders the alternatives (3D); None keeps the paper's eq. 6 order and skips it
     profile : printer profile for the cost model and the printable slope (a loaded
         :class:`costmodel.profiles.PrinterProfile`, a shipped name or a path; None: the default profile)
-    jobs : processes that cut and cost the alternatives side by side (3D ranking); None: the CPU count,
-        at most :data:`MAX_JOBS`; 1: in-process (what a batch worker uses: the batch is already parallel)
+    jobs : processes that cut and cost the alternatives side by side (3D ranking); 1 (the library's
+        default): in-process. Worker processes are started with ``spawn``, which re-imports the caller's
+        ``__main__``: a script asking for more must guard its entry with ``if __name__ == "__main__"``. The
+        ``slicerplug`` command uses :func:`default_jobs` (its entry point is guarded)
     """
 
     params: Params = field(default_factory=Params)
@@ -47,10 +49,10 @@ class Options:
     picture: bool = True
     strict_pyramidal: bool = False
     profile: object = None
-    jobs: int | None = None
+    jobs: int = 1
 
     def __post_init__(self):
-        if self.jobs is not None and self.jobs < 1:
+        if self.jobs < 1:
             raise ValueError(f"jobs must be >= 1, got {self.jobs}")
         if self.rank is not None:
             object.__setattr__(self, "rank", RankBy.parse(self.rank, what="rank"))
@@ -62,11 +64,13 @@ class Options:
                 "rank": None if self.rank is None else self.rank.value, "connectors": self.connectors,
                 "export": self.export, "picture": self.picture, "strict_pyramidal": self.strict_pyramidal}
 
-    def job_count(self) -> int:
-        """Processes for the ranking: ``jobs``, or the CPU count up to :data:`MAX_JOBS`."""
-        import os
 
-        return self.jobs if self.jobs is not None else max(1, min(os.cpu_count() or 1, MAX_JOBS))
+
+def default_jobs() -> int:
+    """The command line's ``--jobs`` default: the CPU count, at most :data:`MAX_JOBS`."""
+    import os
+
+    return max(1, min(os.cpu_count() or 1, MAX_JOBS))
 
 
 def add_pipeline_options(parser: argparse.ArgumentParser, *, exporting: bool = True) -> None:
@@ -121,7 +125,8 @@ def options_from_args(args: argparse.Namespace, *, profile=None, **overrides) ->
                     part_cost_mm3=args.part_cost)
     rank = None if str(args.rank).lower() == "none" else args.rank
     kw = dict(params=params, rank=rank, strict_pyramidal=args.strict_pyramidal, profile=profile,
-              connectors=args.connectors, export=not getattr(args, "no_export", False), jobs=args.jobs)
+              connectors=args.connectors, export=not getattr(args, "no_export", False),
+              jobs=args.jobs or default_jobs())
     kw.update(overrides)
     return Options(**kw)
 
@@ -143,7 +148,7 @@ def decompose_model(source: str | Path | Shape, out_dir: str | Path, options: Op
     decomp = decompose(shape, params, progress=progress)
     return write_result(decomp, out_dir, params=params, export=options.export, connectors=options.connectors,
                         profile=options.profile, rank=options.rank, picture=options.picture, progress=progress,
-                        t0=t0, jobs=options.job_count())
+                        t0=t0, jobs=options.jobs)
 
 
 def slope_params(params: Params, dimension: int, *, profile=None, strict_pyramidal: bool = False) -> Params:

@@ -167,9 +167,8 @@ def _process_impl(path: Path, work: Path, options: Options, t0: float) -> dict:
     from .input.shape import load_shape
 
     shape = load_shape(path)
-    # the parts are costed below: always exported, whatever the options say; one process per model
-    # unless --jobs says otherwise (the batch itself runs models side by side)
-    doc = decompose_model(shape, work, replace(options, export=True, jobs=options.jobs or 1)).to_summary()
+    # the parts are costed below: always exported, whatever the options say
+    doc = decompose_model(shape, work, replace(options, export=True)).to_summary()
     row = {"dimension": shape.dimension, "part_count": doc["part_count"],
            "estimated_saving": doc.get("estimated_saving"), "deficit_saving": doc.get("deficit_saving")}
     if shape.dimension == 3:

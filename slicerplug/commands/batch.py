@@ -36,7 +36,8 @@ def run(args: argparse.Namespace) -> int:
     from ..progress import reporter
 
     profile = load_profile(args.profile, overrides=args.set)  # fails here, before any work, when bad
-    options = options_from_args(args, profile=profile, picture=not args.no_picture)
+    # one process per model unless --jobs says otherwise: the batch itself runs models side by side
+    options = options_from_args(args, profile=profile, picture=not args.no_picture, jobs=args.jobs or 1)
     report = run_batch(args.source, args.out, options=options, workers=args.workers, scheduler=args.scheduler,
                        resume=args.resume, retries=args.retries, progress=reporter(quiet=args.quiet))
     if not args.quiet:

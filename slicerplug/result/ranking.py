@@ -236,16 +236,30 @@ def _cut_and_cost_all(result: Result, whole_mesh, prof, *, jobs: int, progress=N
         return whole, costs
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
 
     ctx = multiprocessing.get_context("spawn")  # no fork of OR-tools' or manifold3d's threads
-    with ProcessPoolExecutor(max_workers=min(jobs, total), mp_context=ctx) as pool:
-        whole_f = pool.submit(_whole_cost, v, f, prof)  # the longest job first
-        futs = {pool.submit(_cut_and_cost, v, f, *tasks[i], prof): i for i in todo}
-        for n, (fut, i) in enumerate(futs.items()):
-            costs[i] = fut.result()
-            if progress:
-                progress.advance(n + 1, total, "alternatives")
-        whole = whole_f.result()
+    done: set[int] = set()
+    whole = None
+    try:
+        with ProcessPoolExecutor(max_workers=min(jobs, total), mp_context=ctx) as pool:
+            whole_f = pool.submit(_whole_cost, v, f, prof)  # the longest job first
+            futs = {pool.submit(_cut_and_cost, v, f, *tasks[i], prof): i for i in todo}
+            for n, (fut, i) in enumerate(futs.items()):
+                costs[i] = fut.result()
+                done.add(i)
+                if progress:
+                    progress.advance(n + 1, total, "alternatives")
+            whole = whole_f.result()
+    except BrokenProcessPool:
+        # a worker died (out of memory, or a caller's unguarded __main__ re-run under spawn): the rest
+        # in-process, same results
+        pass
+    if whole is None:
+        whole = _whole_cost(v, f, prof)
+    for i in todo:
+        if i not in done:
+            costs[i] = _cut_and_cost(v, f, *tasks[i], prof)
     return whole, costs
 
 
