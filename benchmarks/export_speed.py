@@ -32,7 +32,7 @@ from manifold3d import Manifold
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from slicerplug.geometry.containment import points_inside  # noqa: E402
+from slicerplug.testing.containment import points_inside  # noqa: E402
 from slicerplug.parts.cutting import to_manifold, to_trimesh  # noqa: E402
 from slicerplug.parts.export import export_all  # noqa: E402
 

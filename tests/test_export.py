@@ -10,7 +10,7 @@ import pytest
 import trimesh
 from manifold3d import Manifold
 
-from slicerplug.geometry.containment import points_inside
+from slicerplug.testing.containment import points_inside
 from slicerplug.parts.cutting import interface_patches, to_manifold, to_trimesh
 from slicerplug.errors import ExportError
 from slicerplug.parts.export import export_all, export_parts

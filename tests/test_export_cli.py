@@ -9,7 +9,7 @@ import trimesh
 from manifold3d import Manifold
 
 from slicerplug.cli import main
-from slicerplug.geometry.containment import points_inside
+from slicerplug.testing.containment import points_inside
 from slicerplug.parts.cutting import to_trimesh
 from slicerplug.parts.export import export_all
 

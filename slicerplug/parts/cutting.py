@@ -20,9 +20,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from ..geometry.containment import points_inside
 from ..errors import ExportError
 from ..geometry import manifold as mf
+from ..geometry.grid import voxelize_mesh
 from ..geometry.manifold import Manifold, checked
 from ..geometry.measure import shell_volumes
 from .snapping import FaceSnapper
@@ -493,7 +493,13 @@ def _voxels_in(frag: Manifold, vox: Voxels, candidates: np.ndarray) -> np.ndarra
     cand = candidates[box]
     if len(cand) == 0:
         return cand
-    return cand[points_inside(verts, faces, vox.centres[cand])]
+    # the voxel centres are lattice points: the sampler's own column-parity voxeliser on the sub-lattice
+    # spanning them (the one point-in-mesh of the package; geometry/grid.py)
+    pts = vox.centres[cand]
+    corner = pts.min(axis=0)
+    ijk = np.rint((pts - corner) / vox.pitch).astype(np.int64)
+    occ, _ = voxelize_mesh(verts, faces, vox.pitch, origin=corner, dims=ijk.max(axis=0) + 1)
+    return cand[occ[tuple(ijk.T)]]
 
 
 def _nearest_label(frag: Manifold, vox: Voxels, tree: cKDTree) -> int:

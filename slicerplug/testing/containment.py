@@ -1,4 +1,8 @@
-"""Point-in-mesh by vertical ray parity, vectorised (no embree needed).
+"""Point-in-mesh by vertical ray parity, vectorised (no embree needed): a test oracle.
+
+The package itself tests only lattice points (voxel centres) and does so with
+:func:`slicerplug.geometry.grid.voxelize_mesh`; this module answers for arbitrary points, with its own
+crossing code and tie-break, so the tests can check the exported parts against it independently.
 
 A point is inside a closed mesh when a ray from it crosses the surface an odd number of times. We
 shoot every ray straight up (+z), so all query points that share an (x, y) share one *column* of
