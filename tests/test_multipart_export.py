@@ -1,4 +1,4 @@
-"""Multi-part answers, exported (issue 14 item 5): every part of a 3-part or larger answer comes out of
+"""Multi-part answers, exported: every part of a 3-part or larger answer comes out of
 the export, watertight, standing base-down (lowest point on z = 0, resting on a flat face), the parts
 (and pins) together holding the input's volume within 0.5 %, with pins where two parts allow one.
 

@@ -132,6 +132,36 @@ def _vote_stage(grid: BaseGrid, ups: np.ndarray, progress: Reporter):
     return votes, dgrids, bases_l
 
 
+def _cells(grid: BaseGrid, ups: np.ndarray, params: Params, progress: Reporter):
+    """§4.1: votes along every direction, sharpened, and the cells (samples with identical sharpened votes).
+
+    Returns dgrids (m rotated rasters), caps (per direction: base capacities), base_parts (q, n) bool and
+    part_column (q,) (the maximal pyramidal parts of the bases that pass the base test, §4.3's up-vector
+    evidence), cell_of_sample (n,) int and cell_votes (c, 2m) int.
+    """
+    m = len(ups) // 2
+    votes, dgrids, bases_l = _vote_stage(grid, ups, progress)
+    caps, nbs = [b.capacity for b in bases_l], np.array([b.n_bases for b in bases_l])
+    sharp = sharpen(votes, nbs, n_samples=grid.n, directions=params.sharpen_directions, min_share=params.base_share,
+                    axes=ups[0::2])
+    strong = sharpen(votes, nbs, n_samples=grid.n, directions=m, min_share=params.base_share)  # base test only
+    base_parts, part_column = _base_parts(strong, dgrids, bases_l)
+    cell_of_sample, cell_votes = form_cells(sharp)
+    return dgrids, caps, base_parts, part_column, cell_of_sample, cell_votes
+
+
+def _whole_reference(grid: BaseGrid, dgrids, grids: DirectionGrids) -> tuple[np.ndarray, int]:
+    """eq. (5)'s waste(S) on the same measure as the final parts: the shape printed whole along every
+    up-vector. Returns wpym (2m,) — column 2j is +u_j, 2j+1 is -u_j — and the least deficit (cells)."""
+    m = len(dgrids)
+    all_samples = np.ones(grid.n, dtype=bool)
+    wmeas = np.array([mask_deficit(grid, all_samples, dg.up, grids=grids)[:2] for dg in dgrids]
+                     + [mask_deficit(grid, all_samples, -dg.up, grids=grids)[:2] for dg in dgrids])
+    wpym = np.empty(2 * m)
+    wpym[0::2], wpym[1::2] = wmeas[:m, 0], wmeas[m:, 0]
+    return wpym, int(wmeas[:, 1].min())
+
+
 def _base_parts(kept: np.ndarray, dgrids, bases_l):
     """Maximal pyramidal parts of the bases that pass the base test of sharpening (``kept`` : (n, 2m),
     every direction): (q, n) bool and their up-vector column (q,)."""
@@ -161,13 +191,7 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
     lap("samples")
 
     progress.stage("voting")
-    votes, dgrids, bases_l = _vote_stage(grid, ups, progress)
-    caps, nbs = [b.capacity for b in bases_l], np.array([b.n_bases for b in bases_l])
-    sharp = sharpen(votes, nbs, n_samples=grid.n, directions=params.sharpen_directions, min_share=params.base_share,
-                    axes=ups[0::2])
-    strong = sharpen(votes, nbs, n_samples=grid.n, directions=m, min_share=params.base_share)  # base test only
-    base_parts, part_column = _base_parts(strong, dgrids, bases_l)
-    cell_of_sample, cell_votes = form_cells(sharp)
+    dgrids, caps, base_parts, part_column, cell_of_sample, cell_votes = _cells(grid, ups, params, progress)
     cell_size = np.bincount(cell_of_sample)
     lap("cells")
 
@@ -177,15 +201,9 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
     spec = blk.spectrum(Z, cell_size.astype(float), k_max=min(k_cap + 1, len(cell_votes) - 1),
                         seed=params.seed)
     ks = blk.k_range(spec.k_estimate, len(cell_votes), spread=params.k_spread, k_cap=k_cap)
-    # eq. (5) waste(S) on the same measure as the final parts: the printed-whole reference
     grids = DirectionGrids(grid, dgrids)
-    all_samples = np.ones(grid.n, dtype=bool)
-    wmeas = np.array([mask_deficit(grid, all_samples, dg.up, grids=grids)[:2] for dg in dgrids]
-                     + [mask_deficit(grid, all_samples, -dg.up, grids=grids)[:2] for dg in dgrids])
-    wpym = np.empty(2 * m)
-    wpym[0::2], wpym[1::2] = wmeas[:m, 0], wmeas[m:, 0]
+    wpym, whole_waste_cells = _whole_reference(grid, dgrids, grids)
     whole_pym = float(wpym.max())
-    whole_waste_cells = int(wmeas[:, 1].min())
     pairs = blk.neighbour_pairs(grid.sample_id)
     min_block = max(int(0.004 * grid.n), 4)
     lap("spectrum")
@@ -195,7 +213,7 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
     found: dict[int, _Found] = {}
     found_slope: dict[int, _Found] = {}
     found_overlap: dict[int, _Found] = {}
-    n_blocks_seen, n_cand_seen, n_pruned_seen, ups_seen = {}, {}, {}, {}
+    seen: dict[int, _KStats] = {}
     for ki, k in enumerate(ks):
         labels = _blocks(grid, spec, cell_size, cell_of_sample, k, min_block=min_block, seed=params.seed)
         B = int(labels.max()) + 1
@@ -203,8 +221,8 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         prof = block_profiles(dgrids, labels, B)
         graph = block_graph(labels, pairs, B)
         cands = enumerate_candidates(graph, prof, block_ups)
-        n_blocks_seen[k], n_cand_seen[k], n_pruned_seen[k] = B, len(cands.pym), cands.pruned_by_ups
-        ups_seen[k] = block_ups.sum(axis=1)
+        seen[k] = _KStats(blocks=B, candidates=len(cands.pym), pruned=cands.pruned_by_ups,
+                          ups_per_block=block_ups.sum(axis=1))
         covers, y = _covers_with_threshold(cands, params, whole_pym)
         _keep_least_waste(found, covers, cands, y, labels, k)
         if params.overlap:
@@ -223,21 +241,7 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         return solution(grid, ups, f.cover, f.labels, f.cands, k=f.k, y=f.y, whole_waste=whole_waste_cells,
                         cell_vol=cell_vol, status=f.cover.status, grids=grids, **kw)
 
-    solutions = [to_solution(f) for _, f in sorted(found.items())]
-    # §4.4 overlapping covers (--overlap), shared blocks resolved; per part count the better of this
-    # and the exact cover is kept below (an exact cover is an overlapping cover without overlap)
-    solutions += [to_solution(f) for _, f in sorted(found_overlap.items())]
-    by_count: dict[int, Solution] = {}
-    for sol in solutions:  # merging slivers can make two covers the same part count
-        if sol.part_count not in by_count or sol.saving > by_count[sol.part_count].saving:
-            by_count[sol.part_count] = sol
-    solutions = list(by_count.values())
-    strict_labels = [s.labels for s in solutions]
-    for _, f in sorted(found_slope.items()):
-        sol = to_solution(f, reach=reach)
-        if sol.part_count > 1 and not any(np.array_equal(sol.labels, o) for o in strict_labels):
-            sol.source = "slope_cover"
-            solutions.append(sol)
+    solutions = _cover_solutions(found, found_overlap, found_slope, to_solution, reach)
     lap("parts")
     if params.planar_cuts:
         solutions.extend(cut_solution(grid, c, whole_waste=whole_waste_cells, cell_vol=cell_vol, grids=grids)
@@ -260,26 +264,63 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
     if whole_pym >= (params.threshold or 0.95):
         # already pyramidal: printing it whole wastes (almost) nothing; that is the answer
         solutions.sort(key=lambda s: (s.part_count != 1, -s.pd_score))
-    counts_slope = sum(1 for s in solutions if s.source == "slope_cover")
     timing["total"] = round(time.perf_counter() - t0, 4)
-    # the paper's quantities (Table 1: #c, #b, #p) of its best cover, even when a planar cut ranks first
-    best_k = next((s.k for s in solutions if s.k is not None and s.k in n_blocks_seen), None)
-    counts = {
-        "samples": int(grid.n), "directions": int(m), "cells": int(len(cell_votes)),
-        "blocks": int(n_blocks_seen.get(best_k, 0)) if best_k else 1,
-        "candidates": int(n_cand_seen.get(best_k, 0)) if best_k else 1,
-        "subsets_pruned_by_ups": int(n_pruned_seen.get(best_k, 0)) if best_k else 0,
-        "ups_per_block": [int(u) for u in ups_seen[best_k]] if best_k else [],
-        "up_vectors": int(2 * m),
-        "k_tried": [int(k) for k in ks],
-        "slope_alternatives": int(counts_slope),
-        "bsp_searched": bool(bsp_run),
-    }
+    counts = _counts(grid.n, m, len(cell_votes), ks, seen, solutions, bsp_run)
     w_up = ups[int(wpym.argmax())]
     return Decomposition(shape=shape, grid=grid, ups=ups, best=solutions[0], alternatives=solutions,
                          counts=counts, timing_s=timing, whole_pyramidality=whole_pym,
                          whole_waste=whole_waste_cells * cell_vol, whole_up=w_up, grids=grids,
                          slope_deg=params.slope_deg)
+
+
+@dataclass(frozen=True)
+class _KStats:
+    """The paper's Table 1 quantities of one cluster count k: blocks, candidates, the connected subsets the
+    shared-up-vector rule removed, and each block's candidate up-vector count (B,) int."""
+
+    blocks: int
+    candidates: int
+    pruned: int
+    ups_per_block: np.ndarray
+
+
+def _cover_solutions(found, found_overlap, found_slope, to_solution, reach) -> list[Solution]:
+    """The covers as :class:`Solution`\ s: the exact ones, the overlapping ones (§4.4, ``--overlap``; per part
+    count the better of the two is kept: an exact cover is an overlapping cover without overlap), then the
+    slope-aware ones that differ from every strict one."""
+    solutions = [to_solution(f) for _, f in sorted(found.items())]
+    solutions += [to_solution(f) for _, f in sorted(found_overlap.items())]
+    by_count: dict[int, Solution] = {}
+    for sol in solutions:  # merging slivers can make two covers the same part count
+        if sol.part_count not in by_count or sol.saving > by_count[sol.part_count].saving:
+            by_count[sol.part_count] = sol
+    solutions = list(by_count.values())
+    strict_labels = [s.labels for s in solutions]
+    for _, f in sorted(found_slope.items()):
+        sol = to_solution(f, reach=reach)
+        if sol.part_count > 1 and not any(np.array_equal(sol.labels, o) for o in strict_labels):
+            sol.source = "slope_cover"
+            solutions.append(sol)
+    return solutions
+
+
+def _counts(n: int, m: int, cells: int, ks, seen: dict[int, _KStats], solutions: list[Solution],
+            bsp_run: bool) -> dict:
+    """summary.json's ``counts``: the paper's quantities (Table 1: #c, #b, #p) of its best cover, even when a
+    planar cut ranks first (a run without any cover reports 1 block, 1 candidate)."""
+    best_k = next((s.k for s in solutions if s.k is not None and s.k in seen), None)
+    st = seen.get(best_k)
+    return {
+        "samples": int(n), "directions": int(m), "cells": int(cells),
+        "blocks": int(st.blocks) if st else 1,
+        "candidates": int(st.candidates) if st else 1,
+        "subsets_pruned_by_ups": int(st.pruned) if st else 0,
+        "ups_per_block": [int(u) for u in st.ups_per_block] if st else [],
+        "up_vectors": int(2 * m),
+        "k_tried": [int(k) for k in ks],
+        "slope_alternatives": int(sum(1 for s in solutions if s.source == "slope_cover")),
+        "bsp_searched": bool(bsp_run),
+    }
 
 
 BSP_GATE = 0.05  # bsp "auto": searched unless an alternative leaves <= this share of the whole's support proxy
