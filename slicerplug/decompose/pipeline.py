@@ -285,7 +285,7 @@ class _KStats:
 
 
 def _cover_solutions(found, found_overlap, found_slope, to_solution, reach) -> list[Solution]:
-    """The covers as :class:`Solution`\ s: the exact ones, the overlapping ones (§4.4, ``--overlap``; per part
+    """The covers as :class:`Solution` records: the exact ones, the overlapping ones (§4.4, ``--overlap``; per part
     count the better of the two is kept: an exact cover is an overlapping cover without overlap), then the
     slope-aware ones that differ from every strict one."""
     solutions = [to_solution(f) for _, f in sorted(found.items())]
