@@ -65,7 +65,6 @@ class Options:
                 "export": self.export, "picture": self.picture, "strict_pyramidal": self.strict_pyramidal}
 
 
-
 def default_jobs() -> int:
     """The command line's ``--jobs`` default: the CPU count, at most :data:`MAX_JOBS`."""
     import os
