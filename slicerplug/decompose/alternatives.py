@@ -19,8 +19,13 @@ def support_cells(decomp, solution, *, slope_deg: float | None = None) -> int:
 
     slope_deg : printable slope from the horizontal (default: the run's, else 45°).
     """
-    reach = reach_cells(slope_deg or decomp.slope_deg or 45.0)
-    grid, grids = decomp.grid, decomp.grids
+    return parts_support_cells(decomp.grid, decomp.grids, solution,
+                               reach_cells(slope_deg or decomp.slope_deg or 45.0))
+
+
+def parts_support_cells(grid, grids, solution, reach: float) -> int:
+    """:func:`support_cells` on the pieces of a run: ``grids`` the rotated-raster cache (or None),
+    ``reach`` in cells (:func:`.slope.reach_cells`)."""
     total = 0
     for part in solution.parts:
         dg = grids(part.up) if grids is not None else direction_grid(grid, part.up)

@@ -332,8 +332,8 @@ def _bsp_worth_it(grid, ups: np.ndarray, grids: DirectionGrids, solutions: list[
     (pym >= 0.95), nor when an alternative found so far needs at most :data:`BSP_GATE` of the support
     the whole needs in its best orientation, both by the proxy of :mod:`.partcost` (slope-aware
     deficit cells along each part's own up-vector; the whole along every up-vector)."""
+    from .alternatives import parts_support_cells
     from .partcost import support_cells
-    from .slope import slope_measures
 
     if whole_pym >= 0.95:
         return False
@@ -341,8 +341,8 @@ def _bsp_worth_it(grid, ups: np.ndarray, grids: DirectionGrids, solutions: list[
     whole_cells = int(whole[whole >= 0].min()) if (whole >= 0).any() else 0
     if whole_cells <= 0:
         return False
-    residual = min((sum(slope_measures(grids(p.up), p.mask, reach)[1] for p in s.parts)
-                    for s in solutions if s.part_count >= 2), default=whole_cells)
+    residual = min((parts_support_cells(grid, grids, s, reach) for s in solutions if s.part_count >= 2),
+                   default=whole_cells)
     return residual > BSP_GATE * whole_cells
 
 

@@ -283,7 +283,8 @@ def direction_grid(grid: BaseGrid, up: np.ndarray, *, mask: np.ndarray | None = 
     shape = np.array(grid.occ.shape)
     flat = np.zeros(tuple(dims), dtype=np.int64)
     inb = np.ones(tuple(dims), dtype=bool)
-    for b, xb in enumerate(_rotated_centres(axes, R)):
+    centres = _rotated_centres(axes, R)
+    for b, xb in enumerate(centres):
         ib = np.rint((xb - grid.origin[b]) / pitch).astype(np.int64)
         inb &= (ib >= 0) & (ib < shape[b])
         flat = flat * shape[b] + ib
@@ -295,7 +296,7 @@ def direction_grid(grid: BaseGrid, up: np.ndarray, *, mask: np.ndarray | None = 
         cell_sample[~exact] = -1
         lost = np.flatnonzero(exact & (cell_sample < 0))
         if len(lost):  # inside the shape but its nearest base cell is not: the nearest sample
-            x = np.stack([c.ravel()[lost] for c in _rotated_centres(axes, R)], axis=1)
+            x = np.stack([c.ravel()[lost] for c in centres], axis=1)
             _, j = grid.tree.query(x, k=1)
             cell_sample[lost] = j
     sc_idx = np.floor((q - lo) / pitch).astype(np.int64)

@@ -208,12 +208,13 @@ def rank_result(result: Result, whole_mesh, *, profile=None, rank: str = "fewest
 PROCESS_MIN_VOXELS = 2e8
 
 
-def _worth_processes(whole_mesh, result: Result, jobs: int) -> bool:
-    from costmodel.mesh.cost import VOXEL_BUDGET
+def _worth_processes(whole_mesh, result: Result, jobs: int, prof) -> bool:
+    from costmodel.mesh.cost import PIXEL_MM, VOXEL_BUDGET
 
     if jobs < 2 or len(result.alternatives) < 2:
         return False
-    voxels = min(float(np.prod(np.ptp(whole_mesh.vertices, axis=0))) / (0.25 * 0.25 * 0.2), VOXEL_BUDGET)
+    voxel_mm3 = PIXEL_MM * PIXEL_MM * prof.layer_height_mm  # the cost model's raster cell
+    voxels = min(float(np.prod(np.ptp(whole_mesh.vertices, axis=0))) / voxel_mm3, VOXEL_BUDGET)
     rasters = 8 + sum(a.part_count for a in result.alternatives)
     return voxels * rasters >= PROCESS_MIN_VOXELS
 
@@ -227,7 +228,7 @@ def _cut_and_cost_all(result: Result, whole_mesh, prof, *, jobs: int, progress=N
     todo = [i for i, t in enumerate(tasks) if t is not None]
     costs: list = [None] * len(tasks)
     total = len(todo) + 1
-    if not _worth_processes(whole_mesh, result, jobs):
+    if not _worth_processes(whole_mesh, result, jobs, prof):
         whole = _whole_cost(v, f, prof)
         for n, i in enumerate(todo):
             costs[i] = _cut_and_cost(v, f, *tasks[i], prof)
