@@ -122,3 +122,19 @@ def test_ranking_in_processes_matches_in_process(tmp_path, monkeypatch):
     assert len(one.alternatives) >= 2
     assert [a.cost for a in one.alternatives] == [a.cost for a in two.alternatives]
     assert one.ranking == two.ranking
+
+
+def test_a_2d_run_imports_no_plotting_or_mesh_library(tmp_path):
+    """A 2D decompose is about a second's work: it draws its picture with Pillow and never imports
+    matplotlib (0.6 s to import, 0.5 s per figure) or trimesh (3D input only)."""
+    import subprocess
+    import sys
+
+    poly = tmp_path / "ell.wkt"
+    poly.write_text("POLYGON ((0 0, 30 0, 30 8, 8 8, 8 30, 0 30, 0 0))")
+    code = ("import sys; from slicerplug.cli import main; "
+            f"rc = main(['decompose', {str(poly)!r}, '-o', {str(tmp_path / 'out')!r}, '--quiet']); "
+            "print(rc, sorted(m for m in ('matplotlib', 'trimesh') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["0", "[]"]
+    assert (tmp_path / "out" / "decomposition.png").stat().st_size > 1000

@@ -223,3 +223,22 @@ def test_covers_alone_3d_mushroom():
     assert d.best.part_count == 2 and d.best.source == "cover"
     assert min(p.pyramidality for p in d.best.parts) >= 0.9
     _stages_alive(d)
+
+
+def test_batched_deficit_is_the_single_mask_deficit():
+    """``masks_deficit`` (one pass over a batch, as interface tuning uses it) gives each mask's
+    eq.-4 deficit exactly as ``raster_measures`` does one at a time, in 2D and 3D."""
+    from slicerplug.decompose.pyramidality import masks_deficit, raster_measures
+    from slicerplug.geometry.grid import direction_grid
+
+    rng = np.random.default_rng(3)
+    for shape in (shape_from_polygon(shapely.box(0, 0, 20, 9).union(shapely.box(6, 9, 11, 25))),
+                  shape_from_mesh(synthetic.mushroom_mesh())):
+        grid = pl.shape_grid(shape, 3000)
+        for up in rng.normal(size=(3, grid.dim)):
+            dg = direction_grid(grid, up / np.linalg.norm(up))
+            h = grid.samples @ rng.normal(size=grid.dim)
+            masks = np.stack([h < q for q in np.quantile(h, [0.0, 0.2, 0.5, 0.9])] + [rng.random(grid.n) < 0.5])
+            want = [raster_measures(dg, m)[1] for m in masks]
+            assert masks_deficit(dg, masks).tolist() == want
+            assert sum(want) > 0

@@ -214,6 +214,7 @@ def enumerate_candidates(graph: nx.Graph, profiles: BlockProfiles, block_ups: np
         ups_l.append(carried)
         nxt: dict[frozenset, np.ndarray] = {}
         rejected: set[frozenset] = set()
+        total = sum(len(x) for x in members_l)  # candidates so far
         for i, s in enumerate(level):
             if not carried[i].any():
                 continue
@@ -230,7 +231,7 @@ def enumerate_candidates(graph: nx.Graph, profiles: BlockProfiles, block_ups: np
                     nxt[child] |= shared
                 else:
                     nxt[child] = shared
-            if sum(len(x) for x in members_l) + len(nxt) >= max_candidates:
+            if total + len(nxt) >= max_candidates:
                 break
         pruned += len(rejected - nxt.keys())
         level = list(nxt)

@@ -22,6 +22,19 @@ def raster_measures(dg: DirectionGrid, mask: np.ndarray) -> tuple[float, int, in
     return 1.0 - d / max(p, 1), d, p
 
 
+def masks_deficit(dg: DirectionGrid, masks: np.ndarray) -> np.ndarray:
+    """The deficit cells (eq. 4) of each of ``masks`` : (q, n) bool in raster ``dg``, as (q,) int64 —
+    :func:`raster_measures`' deficit in one batched pass (empty masks: 0)."""
+    cs = dg.cell_sample
+    occ = cs >= 0
+    if not occ.any() or len(masks) == 0:
+        return np.zeros(len(masks), dtype=np.int64)
+    box = tuple([slice(None)] + occupied_box(occ)[1:])  # empty columns add nothing to a deficit
+    cs, occ = cs[box], occ[box]
+    cells = masks[:, np.maximum(cs, 0)] & occ  # (q, H, ...)
+    return strict_deficit_batch(cells)[0].astype(np.int64)
+
+
 def mask_cells(dg: DirectionGrid, mask: np.ndarray) -> np.ndarray | None:
     """Cells of raster ``dg`` whose sample is in ``mask`` : (n,) bool, cropped to their bounding box in
     the base-plane axes (rows kept); None when there are none."""

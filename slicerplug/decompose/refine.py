@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 
 from ..geometry.grid import BaseGrid, direction_grid
 from .blocks import Interface
-from .pyramidality import raster_measures
+from .pyramidality import masks_deficit
 
 
 def tune_interfaces(grid: BaseGrid, labels: np.ndarray, planes: list[Interface], ups: np.ndarray, *,
@@ -26,7 +26,6 @@ def tune_interfaces(grid: BaseGrid, labels: np.ndarray, planes: list[Interface],
     labels : (n,) int part of each sample; ups : (L, d) up-vector of each part.
     Returns the new labels and the planes with their tuned offsets.
     """
-    labels = labels.copy()
     dgs = {i: (grids(ups[i]) if grids is not None else direction_grid(grid, ups[i])) for i in range(len(ups))}
     x = grid.samples
     out = []
@@ -36,18 +35,21 @@ def tune_interfaces(grid: BaseGrid, labels: np.ndarray, planes: list[Interface],
         dist, _ = tree.query(x, k=1)
         zone = ((labels == a) | (labels == b)) & (dist <= reach + span * grid.pitch)
         h = x[zone] @ p.normal
+        offsets = p.offset + grid.pitch * np.arange(-span, span + 1e-9, step)
+        below = h[None, :] < offsets[:, None]  # (c, z): the zone's samples given to a
+        ma = np.repeat((labels == a)[None], len(offsets), axis=0)
+        mb = np.repeat((labels == b)[None], len(offsets), axis=0)
+        ma[:, zone], mb[:, zone] = below, ~below
+        ok = ma.any(axis=1) & mb.any(axis=1)
+        cost = masks_deficit(dgs[a], ma) + masks_deficit(dgs[b], mb)  # (c,) both parts' eq.-4 deficit
         best = None
-        for off in p.offset + grid.pitch * np.arange(-span, span + 1e-9, step):
-            trial = labels.copy()
-            trial[zone] = np.where(h < off, a, b)
-            ma, mb = trial == a, trial == b
-            if not ma.any() or not mb.any():
-                continue
-            cost = raster_measures(dgs[a], ma)[1] + raster_measures(dgs[b], mb)[1]
-            if best is None or cost < best[0] - 1e-9 or (cost == best[0] and abs(off - p.offset) < abs(best[1] - p.offset)):
-                best = (cost, off, trial)
+        for i in np.flatnonzero(ok):  # least deficit, then the least move
+            off = offsets[i]
+            if best is None or cost[i] < best[0] or (cost[i] == best[0] and abs(off - p.offset) < abs(best[1] - p.offset)):
+                best = (cost[i], off, i)
         if best is not None:
-            labels = best[2]
+            labels = labels.copy()
+            labels[zone] = np.where(below[best[2]], a, b)
             out.append(Interface(a=a, b=b, normal=p.normal, offset=float(best[1]), points=p.points))
         else:
             out.append(p)

@@ -19,12 +19,15 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import shapely
-import trimesh
 
 from slicerplug.errors import InputError
-from slicerplug.input.meshrepair import mesh_to_volume
+
+if TYPE_CHECKING:  # trimesh is imported where a mesh is read: a 2D run never needs it
+    import trimesh
 
 __all__ = ["Shape", "load_shape", "shape_from_polygon", "shape_from_mesh",
            "MESH_SUFFIXES", "POLYGON_SUFFIXES", "IMAGE_SUFFIXES", "SUPPORTED_SUFFIXES"]
@@ -135,6 +138,8 @@ def shape_from_polygon(polygon, *, name: str = "<memory>", repair: bool = True) 
 
 def shape_from_mesh(mesh, *, name: str = "<memory>", repair: bool = True) -> Shape:
     """A 3D :class:`Shape` from a trimesh.Trimesh (or a 2D one if the mesh is planar)."""
+    import trimesh
+
     if isinstance(mesh, trimesh.Scene):
         mesh = mesh.to_mesh()
     if not isinstance(mesh, trimesh.Trimesh):
@@ -150,6 +155,8 @@ def _reason(exc) -> str:
 # ----------------------------------------------------------------------------------------- 3D
 
 def _load_mesh_file(p, *, name, suffix, repair):
+    import trimesh
+
     notes: list[str] = []
     try:
         loaded = trimesh.load(str(p), file_type=suffix[1:], process=False)
@@ -191,6 +198,8 @@ def _mesh_shape(vertices, faces, *, name, notes, repair):
                 extent = np.ptp(pts, axis=0)
                 if extent.max() > 0 and extent.min() <= _PLANAR_FRACTION * extent.max():
                     return _planar_mesh_shape(pts, vertices, faces, extent, name=name, notes=notes, repair=repair)
+    from slicerplug.input.meshrepair import mesh_to_volume
+
     mesh, more, bodies = mesh_to_volume(vertices, faces, name=name, repair=repair)
     notes = notes + more
     if max(mesh.extents) < 1.0:

@@ -6,7 +6,8 @@ HTML report's pictures and thumbnails.
   3/4 view in which the parts hide each other least; panel 2, the parts as they lie on the plate
   (``to_print_frame`` applied, base down), side by side on a drawn bed, numbered as the part files.
 - :func:`part_thumbnail` (3D): one part in its print frame on its bed square.
-- :func:`polygon_picture` (2D): coloured part polygons, each base as a thick line with the up-vector.
+- :func:`polygon_picture` (2D, :mod:`.picture2d`, drawn with Pillow): coloured part polygons, each base as
+  a thick line with the up-vector.
 
 Drawing: orthographic projection, back faces culled (closed meshes), Lambert shading from a key
 light above the viewer's left and a fill light from the front right (tops brightest, the two sides
@@ -23,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .meshprep import cluster_decimate, is_closed, voxel_surface
+from .picture2d import polygon_picture  # noqa: F401  (re-exported: the one place pictures come from)
 
 PALETTE = ["#4e79a7", "#f28e2b", "#59a14f", "#e15759", "#76b7b2", "#edc948", "#b07aa1", "#ff9da7",
            "#9c755f", "#bab0ac"]
@@ -480,54 +482,4 @@ def part_thumbnail(vertices, faces, *, color: str = PALETTE[0], size_px: int = 1
     _draw(ax, polys, rgba)
     pts.append(polys.reshape(-1, 2))
     _frame_axes(ax, np.concatenate(pts), margin=0.03)
-    return _png(fig)
-
-
-def polygon_picture(polygons: list, ups: list, *, title: str = "", size_px: int = 560) -> bytes:
-    """PNG of a 2D decomposition: each part's polygon filled in its colour, its base (the chord
-    lowest along ``up``) as a thick line and its up-vector as an arrow from the base.
-
-    polygons : shapely (Multi)Polygons in the input frame; ups : (k, 2) unit up-vectors.
-    """
-    if len(polygons) != len(ups):
-        raise ValueError(f"{len(polygons)} polygons but {len(ups)} up-vectors")
-    fig = _canvas(size_px, size_px)
-    ax = fig.add_axes([0.03, 0.03, 0.94, 0.86 if title else 0.94])
-    if title:
-        fig.text(0.5, 0.985, _wrap(title, size_px, 10), ha="center", va="top", fontsize=10)
-    pts_all = []
-    for i, (pg, up) in enumerate(zip(polygons, ups)):
-        color = part_color(i)
-        geoms = [g for g in getattr(pg, "geoms", [pg]) if not g.is_empty]
-        for g in geoms:
-            x, y = g.exterior.xy
-            ax.fill(x, y, color=color, lw=0)
-            for hole in g.interiors:
-                hx, hy = hole.xy
-                ax.fill(hx, hy, color="white", lw=0)
-            ax.plot(x, y, color="k", lw=0.6)
-        if not geoms:
-            continue
-        pts = np.array([c for g in geoms for c in g.exterior.coords])
-        pts_all.append(pts)
-        up = np.asarray(up, dtype=np.float64)
-        up = up / (np.linalg.norm(up) or 1.0)
-        h = pts @ up
-        base = pts[h <= h.min() + 0.01 * (h.max() - h.min())]
-        t = np.array([-up[1], up[0]])
-        s = (base - base[0]) @ t
-        a, b = base[0] + t * s.min(), base[0] + t * s.max()
-        if np.allclose(a, b):  # a pointed base: show its extent along the polygon instead
-            s = (pts - base[0]) @ t
-            a, b = base[0] + t * s.min(), base[0] + t * s.max()
-        ax.plot([a[0], b[0]], [a[1], b[1]], color="k", lw=3, solid_capstyle="butt")
-        if tuple(a) > tuple(b):  # the same chord gives the same (a, b) whichever way up points
-            a, b = b, a
-        mid = a + (b - a) * (0.4 + 0.2 * (i % 2))  # two parts on one chord: arrows side by side
-        length = 0.18 * (h.max() - h.min())
-        ax.annotate("", xy=mid + up * length, xytext=mid, arrowprops=dict(arrowstyle="->", lw=1.6, color="k"))
-    if pts_all:
-        _frame_axes(ax, np.concatenate(pts_all), margin=0.06)
-    else:
-        ax.set_axis_off()
     return _png(fig)

@@ -82,7 +82,8 @@ def part_polygons(decomp: Decomposition, solution: Solution, *, pure: float = 0.
         # a regular grid's Voronoi diagram is degenerate (co-circular points): snap to a fine grid
         eps = grid.pitch * 1e-4
         try:
-            subs = [(int(lab), piece.intersection(shapely.union_all(cells[labels[inside] == lab], grid_size=eps),
+            # the cells tile the envelope edge to edge (a coverage): their union needs no overlay
+            subs = [(int(lab), piece.intersection(shapely.coverage_union_all(cells[labels[inside] == lab]),
                                                   grid_size=eps)) for lab in np.flatnonzero(hist)]
         except shapely.errors.GEOSException:
             subs = [(int(hist.argmax()), piece)]  # give the piece to its majority part
