@@ -23,6 +23,10 @@ An item is judged when its whole needs >= 5 mm³ of support in PrusaSlicer in it
   then ``verify_summary`` with PrusaSlicer (every part as written; pins not sliced). ``source`` from
   summary.json says which kind of answer won (cover, slope_cover, planar_cut, whole).
 
+Parts are counted as files; where a part file holds several disconnected solids (a plane through a coil
+cuts it into arcs) the table adds the number of bodies, for the two-cut baseline and for ours: each body
+is a piece to glue.
+
 Savings are against the whole in its best measured orientation (the least of the 6 axes and the cost
 model's pick that ``verify_summary`` slices). Targets (issue 14): ours >= the best single cut on every
 item (a tie within 2 points counts); where the best single cut leaves > 20 % of the support, ours saves
@@ -281,13 +285,19 @@ def pair_column(sl: Slicer, singles: list[dict], thr, first: int, second: int, s
         o_up = AXIS_NAMES.get(tuple(int(round(x)) for x in (ou if o_best is not orun else oup)), "?")
         tot = _sum([o_best, res["p1"], res["p2"]])
         row = {"cuts": f"{d['first']}, then {d['cut_half']} half {d['second']}", "proxy_mm3": round(d["proxy"], 1),
-               "ups": [o_up, AXIS_NAMES[tuple(d["ups"][0])], AXIS_NAMES[tuple(d["ups"][1])]], **tot}
+               "ups": [o_up, AXIS_NAMES[tuple(d["ups"][0])], AXIS_NAMES[tuple(d["ups"][1])]],
+               "bodies": sum(_bodies(m) for m in (om, *d["parts"])), **tot}
         rows.append(row)
     ok = [r for r in rows if "error" not in r]
     out = {"candidates": len(cands), "sliced": len(chosen), "pairs": rows}
     if ok:
         out["best"] = min(ok, key=lambda r: (round(r["support_volume_mm3"], 1), r["filament_mm"]))
     return out
+
+
+def _bodies(mesh: trimesh.Trimesh) -> int:
+    """Disconnected solids in one part file: each is a piece to glue (a cut through a coil makes several)."""
+    return int(mesh.body_count) if len(mesh.faces) else 0
 
 
 def _files_hash(folder: Path, doc: dict, model: Path) -> str:
@@ -314,8 +324,10 @@ def ours_column(model: Path, out: Path, profile, cache: Path, timeout_s: float) 
             evp._dump(vpath, {k: v[k] for k in ("complete", "whole", "parts", "parts_total", "measured_saving",
                                                 "problems")})
     printed = [p for p in doc["parts"] if p.get("file")]
+    bodies = sum(_bodies(trimesh.load(out / p["file"], force="mesh")) for p in printed)
     w = v["whole"]
     return {"entry": entry, "source": doc.get("source"), "part_count": doc["part_count"], "printed": len(printed),
+            "bodies": bodies,
             "estimated_saving": doc.get("estimated_saving"), "seconds": round(wall, 1),
             "timing_s": doc.get("timing_s"), "alternatives": [
                 {k: a.get(k) for k in ("part_count", "source", "estimated_saving")} for a in doc.get("alternatives") or []],
@@ -431,7 +443,8 @@ def table(results: list[dict]) -> list[str]:
         cells = [r["item"], f"{j['whole']:.0f} ({j['whole_up']})", f"{wb['mass_g']:.1f}", _ms(wb["time_s"])]
         cells += [s1["cut"], f"{s1['support_volume_mm3']:.0f}", _pct(j["single"]), f"{s1['mass_g']:.1f}",
                   _ms(s1["time_s"])] if s1 else ["-"] * 5
-        cells += [s2["cuts"], f"{s2['support_volume_mm3']:.0f}", _pct(j["pair"]), f"{s2['mass_g']:.1f}",
+        cells += [s2["cuts"] + (f" ({s2['bodies']} bodies)" if s2.get("bodies", 3) != 3 else ""),
+                  f"{s2['support_volume_mm3']:.0f}", _pct(j["pair"]), f"{s2['mass_g']:.1f}",
                   _ms(s2["time_s"])] if s2 else ["-"] * 5
         if "error" in o or not o.get("complete"):
             cells += [str(o.get("part_count", "-")), str(o.get("source", "-")), "-", "-", "-", "-",
@@ -439,6 +452,8 @@ def table(results: list[dict]) -> list[str]:
         else:
             t = o["parts_total"]
             parts = str(o["part_count"]) if o["printed"] == o["part_count"] else f"{o['part_count']} ({o['printed']} printed)"
+            if o.get("bodies") is not None and o["bodies"] != o["printed"]:
+                parts += f" ({o['bodies']} bodies)"
             cells += [parts, o["source"], f"{t['support_volume_mm3']:.0f}", _pct(j["ours"]), f"{t['mass_g']:.1f}",
                       _ms(t["time_s"]), f"{o['seconds']:.0f}", "yes" if j["t1"] else ("**no**" if j["t1"] is False else "-"),
                       "-" if j["t2"] is None else ("yes" if j["t2"] else "**no**")]

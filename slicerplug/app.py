@@ -94,6 +94,9 @@ def add_pipeline_options(parser: argparse.ArgumentParser, *, exporting: bool = T
     g.add_argument("--seed", type=int, default=d.seed)
     g.add_argument("--planar-cuts", type=int, default=d.planar_cuts,
                    help=f"try the N best single planar cuts as alternatives (default {d.planar_cuts}; 0: the paper's covers only)")
+    g.add_argument("--cut-pairs", type=int, default=d.cut_pairs,
+                   help=f"3D: also the N best pairs of planar cuts, 3 parts (a half of a good cut cut again; not in the "
+                        f"paper; default {d.cut_pairs}; 0: none)")
     bsp = g.add_mutually_exclusive_group()
     bsp.add_argument("--bsp", dest="bsp", action="store_const", const=True, default=None,
                      help="3D: always also cover with the atoms of a recursive planar-cut search (not in the paper; "
@@ -120,7 +123,8 @@ def options_from_args(args: argparse.Namespace, *, profile=None, **overrides) ->
     """:class:`Options` from the arguments :func:`add_pipeline_options` added (``overrides`` win)."""
     params = Params(samples=args.samples, directions=args.directions, threshold=args.threshold,
                     max_parts=args.max_parts, method=args.method, overlap=args.overlap,
-                    time_limit_s=args.time_limit, seed=args.seed, planar_cuts=args.planar_cuts, bsp=args.bsp,
+                    time_limit_s=args.time_limit, seed=args.seed, planar_cuts=args.planar_cuts,
+                    cut_pairs=args.cut_pairs, bsp=args.bsp,
                     part_cost_mm3=args.part_cost)
     rank = None if str(args.rank).lower() == "none" else args.rank
     kw = dict(params=params, rank=rank, strict_pyramidal=args.strict_pyramidal, profile=profile,

@@ -43,7 +43,9 @@ def pareto_alternatives(decomp, *, max_covers: int = 3, max_cuts: int = 3, slope
     - the ``max_cuts`` planar cuts with the least support, judged apart from the covers: a cut is an
       exact plane on the voxels and its parts are exactly what gets printed, whereas a cover's exported
       parts can differ from its voxels where a ragged label boundary is cut by one plane, so the voxel
-      support of a cover is the less reliable figure and must not push a cut out.
+      support of a cover is the less reliable figure and must not push a cut out;
+    - the pairs of cuts (3 parts, exact planes like the cuts) with less support than every kept cut and
+      the whole, at most ``max_cuts``, least support first.
     """
     if max_covers < 0 or max_cuts < 0:
         raise ValueError(f"max_covers and max_cuts must be >= 0, got {max_covers}, {max_cuts}")
@@ -53,6 +55,9 @@ def pareto_alternatives(decomp, *, max_covers: int = 3, max_cuts: int = 3, slope
     whole = [i for i in order if sols[i].part_count == 1][:1]
     cuts = [i for i in order if sols[i].source == "planar_cut" and i not in whole]
     cuts = sorted(cuts, key=lambda i: (sup[i], i))[:max_cuts]
+    beat = min([sup[i] for i in cuts + whole] or [np.inf])
+    pairs = sorted((i for i in order if sols[i].source == "cut_pair" and sup[i] < beat), key=lambda i: (sup[i], i))
+    cuts += pairs[:max_cuts]
     covers = []
     for source in ("cover", "slope_cover", "bsp_cover"):  # a front each: no kind may hide another
         best, n = (sup[whole[0]] if whole else np.inf), 0

@@ -31,7 +31,8 @@ from .overlap import resolve_overlap, with_resolved
 from .pyramidality import mask_deficit
 from .slope import candidate_slope_pym, reach_cells
 from .sampling import Decomposition, shape_grid, shape_ups
-from .solutions import Solution, cut_solution, planar_cuts, solution, whole_solution
+from .solutions import (Solution, cut_pair_solution, cut_pairs, cut_solution, planar_cuts, solution,
+                        whole_solution)
 from .voting import cast_votes, form_cells, kept_base_parts, sharpen
 
 if TYPE_CHECKING:  # the shape module imports nothing from here; avoid a hard import at load
@@ -80,6 +81,9 @@ class Params:
     # without support; their covers are added as alternatives. None: the paper's strict pyramidality only
     slope_deg: float | None = None
     planar_cuts: int = 4  # the best single planar cuts added as alternatives (0: none; see solutions.planar_cuts)
+    # not in the paper: 3D, the best pairs of planar cuts (3 parts: a half of one of the two best slope cuts
+    # cut again, solutions.cut_pairs) added as alternatives; 0: none. Needs planar_cuts > 0
+    cut_pairs: int = 2
     # not in the paper: covers over the atoms of a recursive planar-cut search (bsp.bsp_solutions), under
     # "least support + part_cost_mm3 per part"; 3D. None ("auto"): searched only when no alternative of the
     # paper's stages and the planar cuts is nearly support-free by the proxy (_bsp_worth_it); True: always
@@ -101,6 +105,8 @@ class Params:
             raise ValueError(f"slope must be in (0, 90) degrees from the horizontal, got {self.slope_deg}")
         if not 0 <= self.planar_cuts <= 16:
             raise ValueError(f"planar-cuts must be in 0..16, got {self.planar_cuts}")
+        if not 0 <= self.cut_pairs <= 8:
+            raise ValueError(f"cut-pairs must be in 0..8, got {self.cut_pairs}")
         if not 0.0 <= self.part_cost_mm3 < 1e9:
             raise ValueError(f"part-cost must be >= 0 mm³, got {self.part_cost_mm3}")
         object.__setattr__(self, "method", Method.parse(self.method, what="method"))
@@ -244,9 +250,15 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
     solutions = _cover_solutions(found, found_overlap, found_slope, to_solution, reach)
     lap("parts")
     if params.planar_cuts:
+        cuts = planar_cuts(grid, ups, params.planar_cuts, reach, grids)
         solutions.extend(cut_solution(grid, c, whole_waste=whole_waste_cells, cell_vol=cell_vol, grids=grids)
-                         for c in planar_cuts(grid, ups, params.planar_cuts, reach, grids))
-    lap("planar_cuts")
+                         for c in cuts)
+        lap("planar_cuts")
+        solutions.extend(cut_pair_solution(grid, p, whole_waste=whole_waste_cells, cell_vol=cell_vol, grids=grids)
+                         for p in cut_pairs(grid, cuts, reach, grids, top=params.cut_pairs))
+        lap("cut_pairs")
+    else:
+        lap("planar_cuts")
     bsp_reach = reach if reach is not None else reach_cells(45.0)  # strict mode: a common printable slope
     bsp_run = grid.dim == 3 and (params.bsp or params.bsp is None
                                  and _bsp_worth_it(grid, ups, grids, solutions, bsp_reach, whole_pym))

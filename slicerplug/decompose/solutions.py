@@ -3,9 +3,9 @@
 A cover (a set of candidate parts, §4.4) becomes a :class:`Solution`: samples labelled by part, the
 interfaces between parts refined to one plane per patch and slid to the least deficit (§4.2, §4.5,
 :mod:`.refine`), slivers merged, and each part printed along the most pyramidal of its candidate
-up-vector and its flat cut faces. The best single planar cuts (:mod:`.planarcut`) and the whole model
-become solutions the same way, so that every alternative carries the same scores: saving (eq. 5)
-and pd_score (eq. 6).
+up-vector and its flat cut faces. The best single planar cuts and pairs of cuts (:mod:`.planarcut`,
+not in the paper) and the whole model become solutions the same way, so that every alternative carries
+the same scores: saving (eq. 5) and pd_score (eq. 6).
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import numpy as np
 
 from ..geometry.grid import BaseGrid, direction_grid
 from . import blocks as blk
-from .planarcut import best_planar_cuts
+from .planarcut import CutPair, best_cut_pairs, best_planar_cuts
 from .pyramidality import raster_measures
 from .refine import tune_interfaces
 from .slope import reach_cells, slope_measures
@@ -44,7 +44,8 @@ class Solution:
     threshold: float | None
     status: str
     planes: list = field(default_factory=list)  # Interface between parts (one plane per patch)
-    source: str = "cover"  # cover (strict, §4.4), overlap_cover, slope_cover (slope-aware), planar_cut, whole
+    # cover (strict, §4.4), overlap_cover, slope_cover (slope-aware), planar_cut, cut_pair, bsp_cover, whole
+    source: str = "cover"
     overlap: int = 0  # samples that the chosen (overlapping) candidates covered more than once
 
 
@@ -140,6 +141,33 @@ def cut_solution(grid, cut, *, whole_waste, cell_vol, grids) -> Solution:
                           points=near - np.outer(near @ cut.normal - cut.offset, cut.normal))
     return Solution(part_count=2, parts=parts, labels=labels, saving=float(saving), pd_score=float(saving / 2),
                     k=None, threshold=None, status="optimal", planes=[plane], source="planar_cut")
+
+
+def cut_pairs(grid, cuts: list, reach, grids, *, top: int = 2) -> list[CutPair]:
+    """The best pairs of cuts (3 parts, 3D): each half of the two best slope-criterion cuts of ``cuts``
+    (:func:`planar_cuts`) cut again by its own best axis plane (:func:`.planarcut.best_cut_pairs`)."""
+    if grid.dim != 3 or top == 0:
+        return []
+    first = [c for c in cuts if c.criterion == "slope"][:2]
+    return best_cut_pairs(grid, first, reach=reach or reach_cells(45.0), top=top, grids=grids)
+
+
+def cut_pair_solution(grid, pair: CutPair, *, whole_waste, cell_vol, grids) -> Solution:
+    """A :class:`~.planarcut.CutPair` as a three-part solution (``source = "cut_pair"``); its interfaces
+    lie on the two exact planes (the first between part 0 and the others, the second between 1 and 2)."""
+    labels = pair.labels
+    parts = [_best_part(grid, i, labels == i, [pair.ups[i]], cell_vol=cell_vol, grids=grids, reach=None)
+             for i in range(3)]
+    waste = sum(p.waste for p in parts) / cell_vol
+    saving = 1.0 - waste / whole_waste if whole_waste > 0 else 0.0
+    planes = []
+    for itf in blk.interfaces(labels, grid.samples, grid.sample_id):
+        cut = pair.second if {itf.a, itf.b} == {1, 2} else pair.first
+        sign = 1.0 if float(np.mean(grid.samples[labels == itf.b] @ cut.normal)) > cut.offset else -1.0  # a -> b
+        planes.append(blk.Interface(a=itf.a, b=itf.b, normal=sign * cut.normal, offset=sign * cut.offset,
+                                    points=itf.points))
+    return Solution(part_count=3, parts=parts, labels=labels, saving=float(saving), pd_score=float(saving / 3),
+                    k=None, threshold=None, status="optimal", planes=planes, source="cut_pair")
 
 
 def _merge_small_parts(labels: np.ndarray, grid: BaseGrid, *, min_fraction: float):
