@@ -90,7 +90,8 @@ def add_pipeline_options(parser: argparse.ArgumentParser, *, exporting: bool = T
     g.add_argument("--overlap", action="store_true", help="overlapping cover (CP-SAT set cover)")
     g.add_argument("--method", default=d.method.value, help=f"{' or '.join(m.value for m in Method)} "
                    "(exact: CP-SAT, the default; greedy: the paper's baseline)")
-    g.add_argument("--time-limit", type=float, default=d.time_limit_s, help=f"CP-SAT time limit per solve, s (default {d.time_limit_s:g})")
+    g.add_argument("--time-limit", type=float, default=d.time_limit_s, help=f"CP-SAT time limit per solve in its deterministic seconds: the same answer under any load "
+                        f"(default {d.time_limit_s:g})")
     g.add_argument("--seed", type=int, default=d.seed)
     g.add_argument("--planar-cuts", type=int, default=d.planar_cuts,
                    help=f"try the N best single planar cuts as alternatives (default {d.planar_cuts}; 0: the paper's covers only)")

@@ -3,7 +3,8 @@
 Universe: the blocks. Subsets: the candidate pyramidal parts. For every part count ``l`` the model
 ``sum_c x_c = l``, ``sum_{c ∋ b} x_c = 1`` for every block ``b`` (``>= 1`` for the overlapping
 cover), minimise ``sum_c waste_c x_c`` — i.e. maximise the material saving of eq. (5) for that part
-count, optimally (or the best found within the time limit, reported as ``feasible``). The paper
+count, optimally (or the best found within the time limit, reported as ``feasible``; the limit is in
+CP-SAT's deterministic time, so a result does not depend on the machine's load). The paper
 enumerated all exact covers with Algorithm X and used Chvátal's greedy for overlapping covers; CP-SAT
 gives the optimum per part count directly in both cases.
 
@@ -94,10 +95,17 @@ def _cover_model(by_block, p: int, mode: CoverMode):
     return model, x
 
 
+WALL_CAP = 4.0  # a solve also stops after this many times its limit in wall seconds (a very slow machine)
+
+
 def _solve(model, *, time_limit_s: float, seed: int):
+    """One CP-SAT solve, limited in *deterministic* time (CP-SAT's work units, about a second each on a
+    current core): one worker and a fixed seed give the same result whatever else the machine runs,
+    where a wall-clock limit made a hard cover's answer depend on the load."""
     solver = cp_model.CpSolver()
-    solver.parameters.max_time_in_seconds = float(time_limit_s)
-    solver.parameters.num_workers = 1  # deterministic: same seed, same result
+    solver.parameters.max_deterministic_time = float(time_limit_s)
+    solver.parameters.max_time_in_seconds = WALL_CAP * float(time_limit_s)
+    solver.parameters.num_workers = 1
     solver.parameters.random_seed = int(seed)
     return solver, solver.Solve(model)
 

@@ -68,7 +68,7 @@ class Params:
     max_parts: int = 8
     method: Method = Method.EXACT
     overlap: bool = False
-    time_limit_s: float = 10.0  # per CP-SAT solve
+    time_limit_s: float = 10.0  # per CP-SAT solve, in its deterministic time (cover._solve)
     seed: int = 0
     k_spread: int = 5
     # §4.1 sharpening (voting.sharpen): base directions kept (the most concentrated votes) and the
