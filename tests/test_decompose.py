@@ -118,6 +118,38 @@ def test_cp_sat_exact_cover_picks_least_waste():
     assert overlap[2].waste == 2
 
 
+def test_fewest_parts_by_bitmasks_agrees_with_cp_sat():
+    """The one-or-two-part shortcut of the fewest-parts solve gives CP-SAT's answer on random instances
+    (connected-looking unions of 6-14 blocks), exact and overlapping."""
+    from slicerplug.decompose import cover as cv
+
+    rng = np.random.default_rng(11)
+    hits = 0
+    for trial in range(60):
+        B = int(rng.integers(6, 15))
+        members = rng.random((int(rng.integers(5, 80)), B)) < rng.uniform(0.2, 0.7)
+        members = np.concatenate([members, np.eye(B, dtype=bool)])  # singles: a cover always exists
+        if trial % 3 == 0:  # plant a complementary pair
+            a = rng.random(B) < 0.5
+            members = np.concatenate([members, a[None], ~a[None]])
+        by_block = [np.flatnonzero(members[:, b]) for b in range(B)]
+        for mode in (cv.CoverMode.EXACT, cv.CoverMode.OVERLAP):
+            small = cv._one_or_two(by_block, len(members), mode)
+            model, x = cv._cover_model(by_block, len(members), mode)
+            model.Minimize(sum(x))
+            solver, status = cv._solve(model, time_limit_s=10.0, seed=0)
+            best = round(solver.ObjectiveValue())
+            if best <= 2:
+                hits += 1
+                assert small is not None and small[0] == best
+                chosen = members[small[1].astype(bool)]
+                cover = chosen.sum(axis=0)
+                assert (cover == 1).all() if mode is cv.CoverMode.EXACT else (cover >= 1).all()
+            else:
+                assert small is None
+    assert hits >= 20
+
+
 def test_cover_mode_error_lists_choices():
     with pytest.raises(ValueError, match="exact"):
         solve_covers(np.ones((1, 1), bool), np.zeros(1), max_parts=1, mode="fuzzy")

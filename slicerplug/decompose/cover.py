@@ -8,8 +8,8 @@ CP-SAT's deterministic time, so a result does not depend on the machine's load).
 enumerated all exact covers with Algorithm X and used Chvátal's greedy for overlapping covers; CP-SAT
 gives the optimum per part count directly in both cases.
 
-One solve first finds the fewest parts any cover needs (``minimise sum_c x_c``): part counts below it
-are not tried, since proving one by one that they have no cover was most of the solver's time; its
+One solve first finds the fewest parts any cover needs (``minimise sum_c x_c``; one or two parts are
+found by bitmask lookups first, :func:`_one_or_two`): part counts below it are not tried, since proving one by one that they have no cover was most of the solver's time; its
 cover starts the search at that part count. A cover that wastes nothing ends the loop (more parts
 cannot waste less). Blocks are ``AddExactlyOne`` / ``AddBoolOr`` constraints, which CP-SAT
 propagates natively (a linear ``sum == 1`` is slower to presolve).
@@ -110,9 +110,51 @@ def _solve(model, *, time_limit_s: float, seed: int):
     return solver, solver.Solve(model)
 
 
+def _one_or_two(by_block, p: int, mode: CoverMode):
+    """The fewest-parts cover when it has one or two parts, by set arithmetic on block bitmasks: (count,
+    (p,) 0/1) or None (three or more parts, or more than 62 blocks).
+
+    A 2-part exact cover is a candidate whose complement is a candidate, a lookup per candidate; CP-SAT
+    took seconds to find one among thousands of candidates over a dozen blocks (a stool: 4-5 s per solve).
+    """
+    B = len(by_block)
+    if B > 62:
+        return None
+    bits = np.zeros(p, dtype=np.int64)
+    for b, cands in enumerate(by_block):
+        bits[cands] |= np.int64(1) << np.int64(b)
+    full = (np.int64(1) << np.int64(B)) - 1
+    hint = np.zeros(p, dtype=np.int64)
+    whole = np.flatnonzero(bits == full)
+    if len(whole):
+        hint[whole[0]] = 1
+        return 1, hint
+    if mode is CoverMode.EXACT:
+        first = {}
+        for c, m in enumerate(bits.tolist()):
+            first.setdefault(m, c)
+        for c, m in enumerate(bits.tolist()):
+            j = first.get(int(full) ^ m)
+            if j is not None:
+                hint[[c, j]] = 1
+                return 2, hint
+        return None
+    # overlapping: two candidates whose union is everything (pairwise, in chunks)
+    for i in range(0, p, 512):
+        hit = np.argwhere((bits[i:i + 512, None] | bits[None, :]) == full)
+        if len(hit):
+            a, b = hit[0]
+            hint[[i + a, b]] = 1
+            return 2, hint
+    return None
+
+
 def _fewest_parts(by_block, p: int, *, mode: CoverMode, time_limit_s: float, seed: int):
     """(lower bound on the part count of any cover, a cover as (p,) 0/1 — the fewest-parts one when proven
     optimal), or None when there is no cover at all (or none found within the time limit)."""
+    small = _one_or_two(by_block, p, mode)
+    if small is not None:
+        return small
     model, x = _cover_model(by_block, p, mode)
     model.Minimize(sum(x))
     solver, status = _solve(model, time_limit_s=time_limit_s, seed=seed)
