@@ -77,11 +77,14 @@ def test_one_cut_is_not_enough_two_are(beam):
 def test_the_pipeline_offers_pairs_that_beat_every_single_cut_on_a_helix():
     """A coil (paperlike.helix, two turns): every single axis cut leaves part of the coil's underside
     overhanging in one half; cutting one half again at its own best plane roughly halves the support."""
-    d = decompose(shape_from_mesh(paperlike.helix()), Params(samples=5000, bsp=False, slope_deg=45.0, max_parts=4))
+    d = decompose(shape_from_mesh(paperlike.helix()), Params(samples=5000, bsp=False, slope_deg=45.0, max_parts=12))
     pairs = [s for s in d.alternatives if s.source == "cut_pair"]
     cuts = [s for s in d.alternatives if s.source == "planar_cut"]
     assert pairs and cuts and "cut_pairs" in d.timing_s
-    assert all(p.part_count == 3 and len(p.planes) >= 2 and set(np.unique(p.labels)) == {0, 1, 2} for p in pairs)
+    # every part one solid piece: a plane through the coil leaves arcs, each a part of its own
+    assert all(p.part_count >= 3 and len(p.planes) >= 2 and set(np.unique(p.labels)) == set(range(p.part_count))
+               for p in pairs)
+    assert all(c.part_count >= 2 for c in cuts)
     assert min(support_cells(d, p) for p in pairs) < 0.6 * min(support_cells(d, c) for c in cuts)
     assert pairs[0].saving > max(c.saving for c in cuts)  # eq. 5 agrees
     kept = pareto_alternatives(d)
@@ -109,3 +112,22 @@ def test_within_cuts_only_the_given_samples(beam):
     assert c.deficit <= 0.002 * grid.n and _at_a_face(c, grid.pitch)  # an I-beam: one cut at a flange face
     with pytest.raises(ValueError, match="within"):
         best_planar_cuts(grid, criterion="slope", top=1, reach=reach, within=half[:-1])
+
+
+def test_a_cut_through_four_legs_is_five_parts():
+    """A side of a cut holding several solids is that many parts (each printed and glued on its own):
+    the table's best horizontal cut, under the top, leaves the four legs below it."""
+    from slicerplug.decompose.solutions import cut_solution
+
+    shape = shape_from_mesh(paperlike.table_with_legs())
+    grid = shape_grid(shape, 4000)
+    grids = DirectionGrids(grid)
+    cuts = best_planar_cuts(grid, criterion="slope", top=1, reach=reach_cells(45.0), grids=grids,
+                            normals=np.array([[0.0, 0.0, 1.0]]))
+    sol = cut_solution(grid, cuts[0], whole_waste=10**6, cell_vol=grid.pitch ** 3, grids=grids)
+    sizes = np.bincount(sol.labels)
+    assert sol.part_count == 5 and len(sizes) == 5
+    legs = np.sort(sizes)[:4]
+    assert legs.min() > 0.8 * legs.max()  # four equal legs and the top
+    assert np.sort(sizes)[-1] > 2 * legs.max()
+    assert all(abs(abs(p.normal[2]) - 1.0) < 1e-9 for p in sol.planes) and len(sol.planes) == 4

@@ -149,6 +149,23 @@ def _components(labels: np.ndarray, pairs: np.ndarray, *, min_size: int) -> np.n
     return np.where(comp >= 0, dense - (1 if (comp < 0).any() else 0), -1)
 
 
+def split_components(grid: BaseGrid, labels: np.ndarray, *, min_fraction: float = 0.004) -> np.ndarray:
+    """Each label (n,) int split into its face-connected pieces on the base grid: (n,) int, dense from 0,
+    pieces ordered by their label then their lowest sample. Pieces below ``min_fraction`` of the samples
+    join the piece they touch most, islands that touch none the nearest piece (:func:`_join_islands`): a
+    plane through a coil or a table's legs leaves several solids on one side, each a piece to print and
+    glue, where a voxel-thin island is not."""
+    min_size = max(int(min_fraction * grid.n), 4)
+    comp = _join_islands(_components(np.asarray(labels), _neighbour_pairs(grid), min_size=min_size), grid.samples,
+                         min_size=min_size)
+    first = np.full(int(comp.max()) + 1, grid.n, dtype=np.int64)
+    np.minimum.at(first, comp, np.arange(grid.n))
+    order = np.lexsort((first, np.asarray(labels)[first]))
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return rank[comp].astype(np.int32)
+
+
 def _unit_dirs(vectors, *, tol_deg: float = 1.0) -> np.ndarray:
     """Distinct axes (u and -u the same) of ``vectors`` : (k, d), in order; (q, d)."""
     out: list[np.ndarray] = []

@@ -256,6 +256,8 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
         lap("planar_cuts")
         solutions.extend(cut_pair_solution(grid, p, whole_waste=whole_waste_cells, cell_vol=cell_vol, grids=grids)
                          for p in cut_pairs(grid, cuts, reach, grids, top=params.cut_pairs))
+        # a plane through a coil leaves several solids on a side, each a part: more than max_parts is no answer
+        solutions = [s for s in solutions if s.part_count <= params.max_parts]
         lap("cut_pairs")
     else:
         lap("planar_cuts")

@@ -129,18 +129,10 @@ def planar_cuts(grid, ups, top: int, reach, grids) -> list:
 
 
 def cut_solution(grid, cut, *, whole_waste, cell_vol, grids) -> Solution:
-    """A :class:`~.planarcut.PlanarCut` as a two-part solution (part 0 below the plane, part 1 above)."""
-    labels = cut.above.astype(np.int32)
-    parts = [_best_part(grid, i, labels == i, [cut.ups[i]], cell_vol=cell_vol, grids=grids, reach=None)
-             for i in (0, 1)]
-    waste = sum(p.waste for p in parts) / cell_vol
-    saving = 1.0 - waste / whole_waste if whole_waste > 0 else 0.0
-    pts = grid.samples[labels == 1]
-    near = pts[np.abs(pts @ cut.normal - cut.offset) <= grid.pitch]
-    plane = blk.Interface(a=0, b=1, normal=cut.normal, offset=cut.offset,
-                          points=near - np.outer(near @ cut.normal - cut.offset, cut.normal))
-    return Solution(part_count=2, parts=parts, labels=labels, saving=float(saving), pd_score=float(saving / 2),
-                    k=None, threshold=None, status="optimal", planes=[plane], source="planar_cut")
+    """A :class:`~.planarcut.PlanarCut` as a solution: below the plane (up ``cut.ups[0]``) and above it
+    (``cut.ups[1]``), each side one part per solid piece (:func:`_plane_solution`)."""
+    return _plane_solution(grid, cut.above.astype(np.int32), cut.ups, lambda a, b: cut, whole_waste=whole_waste,
+                           cell_vol=cell_vol, grids=grids, source="planar_cut")
 
 
 def cut_pairs(grid, cuts: list, reach, grids, *, top: int = 2) -> list[CutPair]:
@@ -153,21 +145,41 @@ def cut_pairs(grid, cuts: list, reach, grids, *, top: int = 2) -> list[CutPair]:
 
 
 def cut_pair_solution(grid, pair: CutPair, *, whole_waste, cell_vol, grids) -> Solution:
-    """A :class:`~.planarcut.CutPair` as a three-part solution (``source = "cut_pair"``); its interfaces
-    lie on the two exact planes (the first between part 0 and the others, the second between 1 and 2)."""
-    labels = pair.labels
-    parts = [_best_part(grid, i, labels == i, [pair.ups[i]], cell_vol=cell_vol, grids=grids, reach=None)
-             for i in range(3)]
+    """A :class:`~.planarcut.CutPair` as a solution (``source = "cut_pair"``): the half left whole and the
+    two sides of the second cut, each one part per solid piece; interfaces on the two exact planes (the
+    first between the half left whole and the rest, the second between its sides)."""
+    return _plane_solution(grid, pair.labels, pair.ups, lambda a, b: pair.second if {a, b} == {1, 2} else pair.first,
+                           whole_waste=whole_waste, cell_vol=cell_vol, grids=grids, source="cut_pair")
+
+
+def _plane_solution(grid, sides: np.ndarray, ups: np.ndarray, plane_of, *, whole_waste, cell_vol, grids,
+                    source: str) -> Solution:
+    """Samples split by exact planes into ``sides`` (n,) int, side i printed along ``ups[i]``, as a
+    :class:`Solution` whose parts are the sides' solid pieces (:func:`.bsp.split_components`): the part
+    count is the count of pieces to print and glue. ``plane_of(i, j)`` is the cut (``normal``, ``offset``)
+    between sides i and j; every interface lies on it, its normal pointing from part a to part b."""
+    from .bsp import split_components
+
+    labels = split_components(grid, sides)
+    L = int(labels.max()) + 1
+    S = int(sides.max()) + 1
+    side_of = np.bincount(labels * S + sides, minlength=L * S).reshape(L, S).argmax(axis=1)  # (L,) a piece's side
+    # (a piece lies on one side but for a voxel island joined to its nearest piece across a plane)
+    parts = [_best_part(grid, i, labels == i, [ups[side_of[i]]], cell_vol=cell_vol, grids=grids, reach=None)
+             for i in range(L)]
     waste = sum(p.waste for p in parts) / cell_vol
     saving = 1.0 - waste / whole_waste if whole_waste > 0 else 0.0
     planes = []
     for itf in blk.interfaces(labels, grid.samples, grid.sample_id):
-        cut = pair.second if {itf.a, itf.b} == {1, 2} else pair.first
+        if side_of[itf.a] == side_of[itf.b]:
+            continue  # pieces of one side never touch (their contact would make them one piece)
+        cut = plane_of(int(side_of[itf.a]), int(side_of[itf.b]))
         sign = 1.0 if float(np.mean(grid.samples[labels == itf.b] @ cut.normal)) > cut.offset else -1.0  # a -> b
+        near = itf.points
         planes.append(blk.Interface(a=itf.a, b=itf.b, normal=sign * cut.normal, offset=sign * cut.offset,
-                                    points=itf.points))
-    return Solution(part_count=3, parts=parts, labels=labels, saving=float(saving), pd_score=float(saving / 3),
-                    k=None, threshold=None, status="optimal", planes=planes, source="cut_pair")
+                                    points=near - np.outer(near @ cut.normal - cut.offset, cut.normal)))
+    return Solution(part_count=L, parts=parts, labels=labels, saving=float(saving), pd_score=float(saving / L),
+                    k=None, threshold=None, status="optimal", planes=planes, source=source)
 
 
 def _merge_small_parts(labels: np.ndarray, grid: BaseGrid, *, min_fraction: float):
