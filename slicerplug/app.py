@@ -96,7 +96,7 @@ def add_pipeline_options(parser: argparse.ArgumentParser, *, exporting: bool = T
     g.add_argument("--planar-cuts", type=int, default=d.planar_cuts,
                    help=f"try the N best single planar cuts as alternatives (default {d.planar_cuts}; 0: the paper's covers only)")
     g.add_argument("--cut-pairs", type=int, default=d.cut_pairs,
-                   help=f"3D: also the N best pairs of planar cuts, 3 parts (a half of a good cut cut again; not in the "
+                   help=f"3D: also the N best pairs of planar cuts (a half of a good cut cut again; not in the "
                         f"paper; default {d.cut_pairs}; 0: none)")
     bsp = g.add_mutually_exclusive_group()
     bsp.add_argument("--bsp", dest="bsp", action="store_const", const=True, default=None,

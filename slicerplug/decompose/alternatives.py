@@ -44,7 +44,7 @@ def pareto_alternatives(decomp, *, max_covers: int = 3, max_cuts: int = 3, slope
       exact plane on the voxels and its parts are exactly what gets printed, whereas a cover's exported
       parts can differ from its voxels where a ragged label boundary is cut by one plane, so the voxel
       support of a cover is the less reliable figure and must not push a cut out;
-    - the pairs of cuts (3 parts, exact planes like the cuts) with less support than every kept cut and
+    - the pairs of cuts (three sides, exact planes like the cuts) with less support than every kept cut and
       the whole, at most ``max_cuts``, least support first.
     """
     if max_covers < 0 or max_cuts < 0:

@@ -81,7 +81,7 @@ class Params:
     # without support; their covers are added as alternatives. None: the paper's strict pyramidality only
     slope_deg: float | None = None
     planar_cuts: int = 4  # the best single planar cuts added as alternatives (0: none; see solutions.planar_cuts)
-    # not in the paper: 3D, the best pairs of planar cuts (3 parts: a half of one of the two best slope cuts
+    # not in the paper: 3D, the best pairs of planar cuts (3 sides: a half of one of the two best slope cuts
     # cut again, solutions.cut_pairs) added as alternatives; 0: none. Needs planar_cuts > 0
     cut_pairs: int = 2
     # not in the paper: covers over the atoms of a recursive planar-cut search (bsp.bsp_solutions), under

@@ -17,7 +17,7 @@ The best few distinct cuts are returned best first; the cost model then ranks th
 
 ``within`` restricts a scan to a subset of the samples (one half of an earlier cut): the cut plane then
 splits only that subset, and its heights run over the subset's extent. :func:`best_cut_pairs` uses it
-for the pairs of cuts (3 parts): each half of the best single cuts cut again by its own best plane.
+for the pairs of cuts (three sides): each half of the best single cuts cut again by its own best plane.
 """
 from __future__ import annotations
 
@@ -157,12 +157,14 @@ def _scan(dg: DirectionGrid, h: np.ndarray, offsets: np.ndarray, crit, reach, mi
 
 @dataclass(frozen=True)
 class CutPair:
-    """Two planar cuts, three parts: ``first`` splits the samples, ``second`` splits one of its halves.
+    """Two planar cuts, three sides: ``first`` splits the samples, ``second`` splits one of its halves.
 
     labels : (n,) int32 — 0 the half of ``first`` left whole, 1 / 2 below / above ``second``
     ups : (3, d) — part 0 along the axis direction (±) with the least slope deficit, parts 1 and 2 as
         ``second`` found them
-    deficit : slope-deficit cells of the three parts along ``ups``
+    deficit : slope-deficit cells of the three sides along ``ups``
+
+    Each side becomes one part per solid piece (:func:`slicerplug.decompose.solutions.cut_pair_solution`).
     """
 
     first: PlanarCut
@@ -174,11 +176,11 @@ class CutPair:
 
 def best_cut_pairs(grid: BaseGrid, first: list[PlanarCut], *, reach: float, top: int = 2, normals=None,
                    grids=None, min_fraction: float = 0.02) -> list[CutPair]:
-    """The ``top`` best pairs of cuts (3 parts) by the slope criterion, best first: each half of each cut of
+    """The ``top`` best pairs of cuts (three sides) by the slope criterion, best first: each half of each cut of
     ``first`` cut again by its own best plane over ``normals`` (default: the input frame's axes).
 
     Not in the paper: the recursive planar cut (Chopper, Luo et al. 2012) at depth two, the step a person
-    takes when one cut leaves one half still overhanging. A pair is kept only when its three parts need
+    takes when one cut leaves one half still overhanging. A pair is kept only when its three sides need
     less support (by the proxy) than the first cut's two; halves below ``min_fraction`` of all samples
     are not parts.
     """

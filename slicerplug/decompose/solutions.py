@@ -136,7 +136,7 @@ def cut_solution(grid, cut, *, whole_waste, cell_vol, grids) -> Solution:
 
 
 def cut_pairs(grid, cuts: list, reach, grids, *, top: int = 2) -> list[CutPair]:
-    """The best pairs of cuts (3 parts, 3D): each half of the two best slope-criterion cuts of ``cuts``
+    """The best pairs of cuts (three sides, 3D): each half of the two best slope-criterion cuts of ``cuts``
     (:func:`planar_cuts`) cut again by its own best axis plane (:func:`.planarcut.best_cut_pairs`)."""
     if grid.dim != 3 or top == 0:
         return []
