@@ -241,3 +241,27 @@ def test_a_flat_sliver_is_no_part_to_cost():
     assert not _solid(flat, whole)
     assert not _solid(trimesh.Trimesh(), whole)
     assert _solid(trimesh.creation.box((2, 3, 0.5)), whole)
+
+
+def test_both_support_sweeps_count_the_same_cells():
+    """The slope deficit's two evaluations (all rows at once for small batches, row by row for large ones)
+    count the same support cells on random parts of every size, reach and fill."""
+    from slicerplug.decompose import slope as sl
+
+    rng = np.random.default_rng(4)
+    counted = 0
+    for shape in [(1, 12, 9, 7), (3, 20, 30, 30), (2, 25, 40), (6, 2, 5, 5)]:
+        for fill in (0.1, 0.4, 0.8):
+            for reach in (0.6, 1.0, 1.8):
+                a = rng.random(shape) < fill
+                cut = sl.SWEEP_MIN_CELLS
+                try:
+                    sl.SWEEP_MIN_CELLS = 10**9  # everything all at once
+                    whole = sl.slope_deficit_batch(a, reach)
+                    sl.SWEEP_MIN_CELLS = 0  # everything row by row
+                    rows = sl.slope_deficit_batch(a, reach)
+                finally:
+                    sl.SWEEP_MIN_CELLS = cut
+                assert np.array_equal(whole[0], rows[0]) and np.array_equal(whole[1], rows[1])
+                counted += int(whole[0].sum())
+    assert counted > 0  # random parts overhang: the comparison is not between two zeros

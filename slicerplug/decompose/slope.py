@@ -38,6 +38,9 @@ def reach_cells(threshold_deg: float) -> float:
     return 1.0 / math.tan(math.radians(threshold_deg))
 
 
+SWEEP_MIN_CELLS = 4096  # cells per row (all parts of a batch) from which the row-by-row sweep is faster
+
+
 def _offsets(ndim_base: int, reach: float) -> list[tuple[int, ...]]:
     """Integer offsets within ``reach`` (Euclidean) in the base plane, the origin excluded."""
     r = int(math.floor(reach + 1e-9))
@@ -69,24 +72,45 @@ def slope_deficit_batch(inside: np.ndarray, reach: float) -> tuple[np.ndarray, n
     """
     inside, h0, proj = projection_batch(inside)
     q, H = inside.shape[:2]
+    if H < 2:
+        return np.zeros(q, dtype=np.int64), proj
     # overhang: a cell with no cell of the row below within reach (rows h0, h0 + 1 stand on the bed);
-    # its support runs down its column to the next material or to the base row h0 (top-down sweep);
-    # like eq. 4's projected region it stops one row above h0, so pym_slope >= pym
+    # its support runs down its column to the next material or to the base row h0; like eq. 4's
+    # projected region it stops one row above h0, so pym_slope >= pym. The top-down sweep
+    #     carry[r] = (carry[r + 1] | over[r + 1]) & ~inside[r]
+    # unrolls (over is a subset of inside) to: an empty cell is support iff the first cell of material
+    # above it in its column is an overhang; small batches compute that for all rows at once
+    # (_support_closed_form), large ones sweep row by row (the same cells; the faster one by size).
     offsets = _offsets(inside.ndim - 2, reach)
+    bshape = (q, 1) + (1,) * (inside.ndim - 2)
+    over = np.zeros_like(inside)
+    over[:, 1:] = inside[:, 1:] & ~_shift_or(inside[:, :-1], offsets)
+    over &= np.arange(H).reshape((1, H) + (1,) * (inside.ndim - 2)) > h0.reshape(bshape) + 1
+    if q * inside[0, 0].size <= SWEEP_MIN_CELLS:  # small rows: whole-volume passes beat a Python loop
+        return _support_closed_form(inside, over, h0), proj
     deficit = np.zeros(q, dtype=np.int64)
     carry = np.zeros_like(inside[:, 0])
-    below = _shift_or(inside[:, H - 2], offsets) if H > 1 else None
-    for h in range(H - 1, 0, -1):
-        row = inside[:, h]
-        over = row & ~below
-        over[h <= h0 + 1] = False
-        nxt = inside[:, h - 1]
-        carry = (carry | over) & ~nxt
+    for h in range(H - 1, 0, -1):  # top-down sweep, one row at a time (large rows: cache-friendly)
+        carry = (carry | over[:, h]) & ~inside[:, h - 1]
         carry[h - 1 <= h0] = False  # the base row: forgiven as in eq. 4 (one-row base grace)
         deficit += carry.reshape(q, -1).sum(axis=1)
-        if h >= 2:
-            below = _shift_or(inside[:, h - 2], offsets)
     return deficit, proj
+
+
+def _support_closed_form(inside: np.ndarray, over: np.ndarray, h0: np.ndarray) -> np.ndarray:
+    """:func:`slope_deficit_batch`'s sweep for all rows at once: an empty cell is support iff the first
+    cell of material above it in its column is an overhang. inside, over : (q, H, ...) bool; h0 : (q,)."""
+    q, H = inside.shape[:2]
+    rows = np.arange(H).reshape((1, H) + (1,) * (inside.ndim - 2))
+    # key of a material cell: 2 (H - row) + over, so the largest key at or above a cell is the lowest
+    # material above it, and its last bit says whether that one overhangs
+    dt = np.int16 if 2 * H + 1 < 32767 else np.int32
+    key = np.where(inside, (2 * (H - rows) + over).astype(dt), dt(0))
+    key = np.maximum.accumulate(key[:, ::-1], axis=1)[:, ::-1]
+    carry = np.zeros_like(inside)
+    carry[:, :-1] = (key[:, 1:] & 1).astype(bool)  # the first material strictly above overhangs
+    carry &= ~inside & (rows > h0.reshape((q, 1) + (1,) * (inside.ndim - 2)))  # the base row forgiven
+    return carry.reshape(q, -1).sum(axis=1).astype(np.int64)
 
 
 def slope_measures(dg: DirectionGrid, mask: np.ndarray, reach: float) -> tuple[float, int, int]:
