@@ -285,7 +285,10 @@ def in_cura(cura_gcode, tmp_path_factory) -> dict:
     r = subprocess.run([exe, "install-cura-script"], capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 0, r.stderr  # found ~/.local/share/cura/<version> by itself
     installed = data / "scripts" / "SlicerplugCost.py"
-    assert f'_SLICERPLUG_COMMAND = ["{sys.executable}", "-m", "slicerplug"]' in installed.read_text()
+    line = re.search(r"^_SLICERPLUG_COMMAND = (\[.*?\])", installed.read_text(), re.MULTILINE)
+    assert line, "no command recorded"
+    command = json.loads(line.group(1))  # the interpreter the entry point runs (python or python3.11: one file)
+    assert command[1:] == ["-m", "slicerplug"] and Path(command[0]).resolve() == Path(sys.executable).resolve()
     layers = cura_layers(cura_gcode.read_text())
     (d / "layers.json").write_text(json.dumps(layers))
     (d / "driver.py").write_text(_DRIVER)
