@@ -40,11 +40,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from ..geometry.grid import BaseGrid, DirectionGrids
 from .cover import solve_covers
+from .pieces import components, grid_pairs, join_islands
 from .partcost import part_costs, support_cells
 from .pyramidality import raster_measures
 
@@ -97,74 +96,6 @@ class BspCover:
 
 
 # ----------------------------------------------------------------------------- helpers
-
-def _neighbour_pairs(grid: BaseGrid) -> np.ndarray:
-    """(e, 2) face-adjacent sample pairs of the base grid."""
-    sid = grid.sample_id
-    out = []
-    for a in range(sid.ndim):
-        lo = [slice(None)] * sid.ndim
-        hi = [slice(None)] * sid.ndim
-        lo[a], hi[a] = slice(0, -1), slice(1, None)
-        s0, s1 = sid[tuple(lo)].ravel(), sid[tuple(hi)].ravel()
-        ok = (s0 >= 0) & (s1 >= 0)
-        out.append(np.stack([s0[ok], s1[ok]], axis=1))
-    return np.concatenate(out).astype(np.int64)
-
-
-def _components(labels: np.ndarray, pairs: np.ndarray, *, min_size: int) -> np.ndarray:
-    """Split each label (n,) int (-1: not in play) into connected components; components smaller than
-    ``min_size`` join the component they touch most (if they touch any). Returns (n,) int, -1 kept."""
-    n = len(labels)
-    a, b = pairs[:, 0], pairs[:, 1]
-    same = (labels[a] == labels[b]) & (labels[a] >= 0)
-    g = coo_matrix((np.ones(int(same.sum()), dtype=np.int8), (a[same], b[same])), shape=(n, n))
-    _, comp = connected_components(g, directed=False)
-    comp = np.where(labels >= 0, comp, -1)
-    for _ in range(8):  # tiny components: into the neighbour they touch most (a few rounds)
-        size = np.bincount(comp[comp >= 0], minlength=n)
-        small = (size > 0) & (size < min_size)
-        if not small.any():
-            break
-        ca, cb = comp[a], comp[b]
-        live = (ca >= 0) & (cb >= 0) & (ca != cb)
-        src = np.concatenate([ca[live], cb[live]])
-        dst = np.concatenate([cb[live], ca[live]])
-        pick = small[src] & ~small[dst]
-        if not pick.any():
-            pick = small[src] & (size[dst] > size[src])
-        if not pick.any():
-            break
-        key = src[pick] * n + dst[pick]
-        uk, cnt = np.unique(key, return_counts=True)
-        s_u, d_u = uk // n, uk % n
-        order = np.lexsort((-cnt, s_u))  # per source, the most-touched neighbour first
-        s_u, d_u = s_u[order], d_u[order]
-        first = np.r_[True, s_u[1:] != s_u[:-1]]
-        remap = np.arange(n)
-        remap[s_u[first]] = d_u[first]
-        comp = np.where(comp >= 0, remap[np.maximum(comp, 0)], -1)
-    _, dense = np.unique(comp, return_inverse=True)
-    dense = dense.reshape(-1)
-    return np.where(comp >= 0, dense - (1 if (comp < 0).any() else 0), -1)
-
-
-def split_components(grid: BaseGrid, labels: np.ndarray, *, min_fraction: float = 0.004) -> np.ndarray:
-    """Each label (n,) int split into its face-connected pieces on the base grid: (n,) int, dense from 0,
-    pieces ordered by their label then their lowest sample. Pieces below ``min_fraction`` of the samples
-    join the piece they touch most, islands that touch none the nearest piece (:func:`_join_islands`): a
-    plane through a coil or a table's legs leaves several solids on one side, each a piece to print and
-    glue, where a voxel-thin island is not."""
-    min_size = max(int(min_fraction * grid.n), 4)
-    comp = _join_islands(_components(np.asarray(labels), _neighbour_pairs(grid), min_size=min_size), grid.samples,
-                         min_size=min_size)
-    first = np.full(int(comp.max()) + 1, grid.n, dtype=np.int64)
-    np.minimum.at(first, comp, np.arange(grid.n))
-    order = np.lexsort((first, np.asarray(labels)[first]))
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    return rank[comp].astype(np.int32)
-
 
 def _unit_dirs(vectors, *, tol_deg: float = 1.0) -> np.ndarray:
     """Distinct axes (u and -u the same) of ``vectors`` : (k, d), in order; (q, d)."""
@@ -305,7 +236,7 @@ def bsp_search(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: Directio
                                         ([np.asarray(extra_normals, float)] if extra_normals is not None
                                          and len(extra_normals) else [])))
     score_ups = _signed(_unit_dirs(np.concatenate([axes, np.eye(grid.dim)])))
-    pairs = _neighbour_pairs(grid)
+    pairs = grid_pairs(grid)
     reg = _Registry(grid, score_ups, reach=reach, grids=grids)
     plane_list: list[Plane] = []
     plane_key: dict[tuple, int] = {}
@@ -330,7 +261,7 @@ def bsp_search(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: Directio
                                   min_size=min_size, refine=2, keep=branch):
             j = plane_id(qi, off)
             side = np.where(mask, (grid.samples @ normals[qi] > off).astype(np.int64), -1)
-            comp = _components(side, pairs, min_size=min_size)
+            comp = components(side, pairs, min_size=min_size)
             kids = [comp == c for c in range(int(comp.max()) + 1)]
             if len(kids) < 2:  # both halves' slivers merged back: no split
                 continue
@@ -339,7 +270,7 @@ def bsp_search(grid: BaseGrid, ups: np.ndarray, *, reach: float, grids: Directio
         reg.splits[pid] = out
         return out
 
-    whole = _components(np.zeros(n, dtype=np.int64), pairs, min_size=min_size)
+    whole = components(np.zeros(n, dtype=np.int64), pairs, min_size=min_size)
     root = tuple(sorted(reg.add([whole == c for c in range(int(whole.max()) + 1)],
                                 [()] * (int(whole.max()) + 1), plane_list)))
 
@@ -396,29 +327,8 @@ def plane_atoms(grid: BaseGrid, planes: list[Plane], *, min_fraction: float = 0.
     else:
         code = np.zeros(n, dtype=np.int64)
     min_size = max(int(min_fraction * n), 4)
-    return _join_islands(_components(code, _neighbour_pairs(grid), min_size=min_size), grid.samples,
+    return join_islands(components(code, grid_pairs(grid), min_size=min_size), grid.samples,
                          min_size=min_size)
-
-
-def _join_islands(atom_of: np.ndarray, samples: np.ndarray, *, min_size: int) -> np.ndarray:
-    """Atoms still smaller than ``min_size`` after :func:`_components` share no face with any other atom
-    (islands of the voxel grid: hooves or ears thinner than a voxel); each joins the atom of the nearest
-    sample outside it. Left alone, every cover had to take each island as a part of its own (a cow's
-    8-part cover was 3 parts and five 1-2 voxel islands, which the exact cut then drops)."""
-    size = np.bincount(atom_of, minlength=int(atom_of.max()) + 1)
-    small = np.flatnonzero(size < min_size)
-    if len(small) == 0 or len(small) == len(size):
-        return atom_of
-    from scipy.spatial import cKDTree
-
-    keep = ~np.isin(atom_of, small)
-    tree = cKDTree(samples[keep])
-    lost = np.flatnonzero(~keep)
-    _, j = tree.query(samples[lost], k=1)
-    out = atom_of.copy()
-    out[lost] = atom_of[np.flatnonzero(keep)[j]]
-    _, dense = np.unique(out, return_inverse=True)
-    return dense.reshape(-1).astype(atom_of.dtype)
 
 
 # ----------------------------------------------------------------------------- 3. candidates
@@ -437,7 +347,7 @@ def bsp_candidates(grid: BaseGrid, search: BspSearch, atom_of: np.ndarray) -> tu
     onehot[np.arange(len(atom_of)), atom_of] = 1
     share = search.pieces.astype(np.int32) @ onehot  # (p, A) samples of each piece in each atom
     rows.append(share >= 0.5 * size[None, :])
-    pairs = _neighbour_pairs(grid)
+    pairs = grid_pairs(grid)
     pa, pb = atom_of[pairs[:, 0]], atom_of[pairs[:, 1]]
     cross = pa != pb
     ab = np.unique(np.sort(np.stack([pa[cross], pb[cross]], axis=1), axis=1), axis=0)

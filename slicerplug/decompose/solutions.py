@@ -15,6 +15,7 @@ import numpy as np
 
 from ..geometry.grid import BaseGrid, direction_grid
 from . import blocks as blk
+from .pieces import split_components
 from .planarcut import CutPair, best_cut_pairs, best_planar_cuts
 from .pyramidality import raster_measures
 from .refine import tune_interfaces
@@ -155,11 +156,9 @@ def cut_pair_solution(grid, pair: CutPair, *, whole_waste, cell_vol, grids) -> S
 def _plane_solution(grid, sides: np.ndarray, ups: np.ndarray, plane_of, *, whole_waste, cell_vol, grids,
                     source: str) -> Solution:
     """Samples split by exact planes into ``sides`` (n,) int, side i printed along ``ups[i]``, as a
-    :class:`Solution` whose parts are the sides' solid pieces (:func:`.bsp.split_components`): the part
+    :class:`Solution` whose parts are the sides' solid pieces (:func:`.pieces.split_components`): the part
     count is the count of pieces to print and glue. ``plane_of(i, j)`` is the cut (``normal``, ``offset``)
     between sides i and j; every interface lies on it, its normal pointing from part a to part b."""
-    from .bsp import split_components
-
     labels = split_components(grid, sides)
     L = int(labels.max()) + 1
     S = int(sides.max()) + 1

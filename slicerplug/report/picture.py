@@ -24,18 +24,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .meshprep import cluster_decimate, is_closed, voxel_surface
+from .palette import PALETTE, part_color
 from .picture2d import polygon_picture  # noqa: F401  (re-exported: the one place pictures come from)
 
-PALETTE = ["#4e79a7", "#f28e2b", "#59a14f", "#e15759", "#76b7b2", "#edc948", "#b07aa1", "#ff9da7",
-           "#9c755f", "#bab0ac"]
 MAX_FACES = 20000  # faces drawn per picture (all parts, before culling); more are decimated
 BED_RGB = (0.86, 0.87, 0.88)
 GRID_RGB = (0.74, 0.75, 0.77)
-
-
-def part_color(index: int) -> str:
-    """The colour of part ``index`` (0-based) in every picture and table."""
-    return PALETTE[index % len(PALETTE)]
 
 
 @dataclass(frozen=True)

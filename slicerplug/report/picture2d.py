@@ -19,6 +19,8 @@ import textwrap
 
 import numpy as np
 
+from .palette import part_color
+
 SUPERSAMPLE = 2
 PT_PX = 100.0 / 72.0  # one point in pixels at 100 dpi
 
@@ -29,15 +31,13 @@ def polygon_picture(polygons: list, ups: list, *, title: str = "", size_px: int 
     lowest along ``up``) as a thick line and its up-vector as an arrow from the base.
 
     polygons : shapely (Multi)Polygons in the input frame; ups : (k, 2) unit up-vectors;
-    colors : one ``#rrggbb`` per part (default: :func:`slicerplug.report.picture.part_color`).
+    colors : one ``#rrggbb`` per part (default: :func:`.palette.part_color`).
     """
     if len(polygons) != len(ups):
         raise ValueError(f"{len(polygons)} polygons but {len(ups)} up-vectors")
     if size_px < 64:
         raise ValueError(f"size_px must be >= 64, got {size_px}")
     if colors is None:
-        from .picture import part_color
-
         colors = [part_color(i) for i in range(len(polygons))]
     return _polygon_picture_impl(polygons, [np.asarray(u, dtype=np.float64) for u in ups], title, size_px, colors)
 
