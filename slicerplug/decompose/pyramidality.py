@@ -27,9 +27,10 @@ def masks_deficit(dg: DirectionGrid, masks: np.ndarray) -> np.ndarray:
     :func:`raster_measures`' deficit in one batched pass (empty masks: 0)."""
     cs = dg.cell_sample
     occ = cs >= 0
+    occ[occ] = masks.any(axis=0)[cs[occ]]  # cells of any of the masks
     if not occ.any() or len(masks) == 0:
         return np.zeros(len(masks), dtype=np.int64)
-    box = tuple([slice(None)] + occupied_box(occ)[1:])  # empty columns add nothing to a deficit
+    box = tuple(occupied_box(occ))  # empty rows and columns add nothing to a deficit (it is shift-free)
     cs, occ = cs[box], occ[box]
     cells = masks[:, np.maximum(cs, 0)] & occ  # (q, H, ...)
     return strict_deficit_batch(cells)[0].astype(np.int64)
