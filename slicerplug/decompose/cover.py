@@ -9,8 +9,9 @@ enumerated all exact covers with Algorithm X and used Chvátal's greedy for over
 gives the optimum per part count directly in both cases.
 
 One solve first finds the fewest parts any cover needs (``minimise sum_c x_c``; one or two parts are
-found by bitmask lookups first, :func:`_one_or_two`): part counts below it are not tried, since proving one by one that they have no cover was most of the solver's time; its
-cover starts the search at that part count. A cover that wastes nothing ends the loop (more parts
+found by bitmask lookups first, :func:`_one_or_two`): part counts below it are not tried, since proving
+one by one that they have no cover was most of the solver's time; its cover starts the search at that
+part count. A cover that wastes nothing ends the loop (more parts
 cannot waste less). Blocks are ``AddExactlyOne`` / ``AddBoolOr`` constraints, which CP-SAT
 propagates natively (a linear ``sum == 1`` is slower to presolve).
 """
