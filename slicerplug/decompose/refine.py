@@ -45,7 +45,8 @@ def tune_interfaces(grid: BaseGrid, labels: np.ndarray, planes: list[Interface],
         best = None
         for i in np.flatnonzero(ok):  # least deficit, then the least move
             off = offsets[i]
-            if best is None or cost[i] < best[0] or (cost[i] == best[0] and abs(off - p.offset) < abs(best[1] - p.offset)):
+            nearer = abs(off - p.offset) < abs(best[1] - p.offset) if best is not None else True
+            if best is None or cost[i] < best[0] or (cost[i] == best[0] and nearer):
                 best = (cost[i], off, i)
         if best is not None:
             labels = labels.copy()
