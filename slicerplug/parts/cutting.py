@@ -389,24 +389,22 @@ def _badness(meshes, planes, pitch, tol_share=0.01, cache: InterfaceCache | None
     return (count, excess), faces
 
 
-def _repair_planarity(manifolds, planes, vox, *, pitch, sliver, max_rounds: int = 12, max_trials: int = 8,
-                      budget_s: float = 3.0):
+def _repair_planarity(manifolds, planes, vox, *, pitch, sliver, max_rounds: int = 12, max_trials: int = 8):
     """Re-divide pairs of parts whose shared interface spans several planes.
 
     Parts x and y meet on faces of several cut planes when fragments on both sides of a later cut
     were assigned differently. Their union is split again by the pair's dominant plane alone and each
     piece goes to x or y by its voxels, so their interface becomes that one plane (the union's
     boundary with every other part is unchanged). A re-division is kept only if the number (then the
-    excess) of non-planar interfaces drops.
+    excess) of non-planar interfaces drops. At most ``max_trials`` re-divisions are tried: a count, not a
+    clock, so the parts do not depend on the machine's load (idle, the largest repair of the 80 mm
+    armadillo's alternatives took 2.7 s).
     """
     meshes = [to_trimesh(m, drop_below_mm3=sliver) if not m.is_empty() else _empty() for m in manifolds]
     cache = InterfaceCache(planes)
     score, faces = _badness(meshes, planes, pitch, cache=cache)
     if score[0] == 0:
         return manifolds, meshes, faces
-    import time
-
-    t_end = time.perf_counter() + budget_s
     tried: set[tuple[int, int, int]] = set()
     for _ in range(max_rounds):
         if score[0] == 0:
@@ -424,7 +422,7 @@ def _repair_planarity(manifolds, planes, vox, *, pitch, sliver, max_rounds: int 
             break
         improved = False
         for _, x, y, pl in sorted(cands, reverse=True):
-            if len(tried) >= max_trials or time.perf_counter() > t_end:
+            if len(tried) >= max_trials:
                 break
             tried.add((x, y, pl))
             trial = _redivide(manifolds, x, y, planes[pl], vox, sliver)
