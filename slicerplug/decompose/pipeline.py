@@ -249,18 +249,15 @@ def _decompose_impl(shape: Shape, params: Params, progress: Reporter) -> Decompo
 
     solutions = _cover_solutions(found, found_overlap, found_slope, to_solution, reach)
     lap("parts")
-    if params.planar_cuts:
-        cuts = planar_cuts(grid, ups, params.planar_cuts, reach, grids)
-        solutions.extend(cut_solution(grid, c, whole_waste=whole_waste_cells, cell_vol=cell_vol, grids=grids)
-                         for c in cuts)
-        lap("planar_cuts")
-        solutions.extend(cut_pair_solution(grid, p, whole_waste=whole_waste_cells, cell_vol=cell_vol, grids=grids)
-                         for p in cut_pairs(grid, cuts, reach, grids, top=params.cut_pairs))
-        # a plane through a coil leaves several solids on a side, each a part: more than max_parts is no answer
-        solutions = [s for s in solutions if s.part_count <= params.max_parts]
-        lap("cut_pairs")
-    else:
-        lap("planar_cuts")
+    cuts = planar_cuts(grid, ups, params.planar_cuts, reach, grids) if params.planar_cuts else []
+    solutions.extend(cut_solution(grid, c, whole_waste=whole_waste_cells, cell_vol=cell_vol, grids=grids)
+                     for c in cuts)
+    lap("planar_cuts")
+    solutions.extend(cut_pair_solution(grid, p, whole_waste=whole_waste_cells, cell_vol=cell_vol, grids=grids)
+                     for p in cut_pairs(grid, cuts, reach, grids, top=params.cut_pairs))  # none without cuts
+    # a plane through a coil leaves several solids on a side, each a part: more than max_parts is no answer
+    solutions = [s for s in solutions if s.part_count <= params.max_parts]
+    lap("cut_pairs")
     bsp_reach = reach if reach is not None else reach_cells(45.0)  # strict mode: a common printable slope
     bsp_run = grid.dim == 3 and (params.bsp or params.bsp is None
                                  and _bsp_worth_it(grid, ups, grids, solutions, bsp_reach, whole_pym))

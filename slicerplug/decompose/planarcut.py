@@ -27,9 +27,10 @@ import numpy as np
 
 from costmodel.options import Choice
 
-from ..geometry.grid import BaseGrid, DirectionGrid, direction_grid
+from ..geometry.grid import BaseGrid, DirectionGrid, DirectionGrids, direction_grid
 from .pyramidality import occupied_box, strict_deficit_batch
-from .slope import slope_deficit_batch, slope_measures
+from .partcost import support_cells
+from .slope import slope_deficit_batch
 
 
 class CutCriterion(Choice):
@@ -192,6 +193,7 @@ def best_cut_pairs(grid: BaseGrid, first: list[PlanarCut], *, reach: float, top:
     if top == 0 or not first:
         return []
     signed = np.concatenate([normals, -normals])
+    grids = grids if grids is not None else DirectionGrids(grid)
     pairs: list[CutPair] = []
     for cut in first:
         for side, keep in ((cut.below, cut.above), (cut.above, cut.below)):  # cut ``side`` again
@@ -203,8 +205,7 @@ def best_cut_pairs(grid: BaseGrid, first: list[PlanarCut], *, reach: float, top:
             if not seconds:
                 continue
             sec = seconds[0]
-            kept = [slope_measures(grids(u) if grids is not None else direction_grid(grid, u), keep, reach)[1]
-                    for u in signed]
+            kept = support_cells(grid, keep[None], signed, reach=reach, grids=grids)[0]  # the half left whole
             j = int(np.argmin(kept))
             total = int(kept[j]) + sec.deficit
             if total >= cut.deficit:

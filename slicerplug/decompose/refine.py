@@ -40,18 +40,13 @@ def tune_interfaces(grid: BaseGrid, labels: np.ndarray, planes: list[Interface],
         ma = np.repeat((labels == a)[None], len(offsets), axis=0)
         mb = np.repeat((labels == b)[None], len(offsets), axis=0)
         ma[:, zone], mb[:, zone] = below, ~below
-        ok = ma.any(axis=1) & mb.any(axis=1)
-        cost = masks_deficit(dgs[a], ma) + masks_deficit(dgs[b], mb)  # (c,) both parts' eq.-4 deficit
-        best = None
-        for i in np.flatnonzero(ok):  # least deficit, then the least move
-            off = offsets[i]
-            nearer = abs(off - p.offset) < abs(best[1] - p.offset) if best is not None else True
-            if best is None or cost[i] < best[0] or (cost[i] == best[0] and nearer):
-                best = (cost[i], off, i)
-        if best is not None:
-            labels = labels.copy()
-            labels[zone] = np.where(below[best[2]], a, b)
-            out.append(Interface(a=a, b=b, normal=p.normal, offset=float(best[1]), points=p.points))
-        else:
+        ok = np.flatnonzero(ma.any(axis=1) & mb.any(axis=1))
+        if len(ok) == 0:
             out.append(p)
+            continue
+        cost = masks_deficit(dgs[a], ma[ok]) + masks_deficit(dgs[b], mb[ok])  # both parts' eq.-4 deficit
+        i = ok[np.lexsort((np.abs(offsets[ok] - p.offset), cost))[0]]  # least deficit, then the least move
+        labels = labels.copy()
+        labels[zone] = np.where(below[i], a, b)
+        out.append(Interface(a=a, b=b, normal=p.normal, offset=float(offsets[i]), points=p.points))
     return labels, out

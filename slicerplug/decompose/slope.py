@@ -82,12 +82,13 @@ def slope_deficit_batch(inside: np.ndarray, reach: float) -> tuple[np.ndarray, n
     # above it in its column is an overhang; small batches compute that for all rows at once
     # (_support_closed_form), large ones sweep row by row (the same cells; the faster one by size).
     offsets = _offsets(inside.ndim - 2, reach)
-    bshape = (q, 1) + (1,) * (inside.ndim - 2)
+    rows = np.arange(H).reshape((1, H) + (1,) * (inside.ndim - 2))  # broadcast against (q, H, ...)
+    h0b = h0.reshape((q, 1) + (1,) * (inside.ndim - 2))
     over = np.zeros_like(inside)
     over[:, 1:] = inside[:, 1:] & ~_shift_or(inside[:, :-1], offsets)
-    over &= np.arange(H).reshape((1, H) + (1,) * (inside.ndim - 2)) > h0.reshape(bshape) + 1
+    over &= rows > h0b + 1
     if q * inside[0, 0].size <= SWEEP_MIN_CELLS:  # small rows: whole-volume passes beat a Python loop
-        return _support_closed_form(inside, over, h0), proj
+        return _support_closed_form(inside, over, rows, h0b), proj
     deficit = np.zeros(q, dtype=np.int64)
     carry = np.zeros_like(inside[:, 0])
     for h in range(H - 1, 0, -1):  # top-down sweep, one row at a time (large rows: cache-friendly)
@@ -97,11 +98,11 @@ def slope_deficit_batch(inside: np.ndarray, reach: float) -> tuple[np.ndarray, n
     return deficit, proj
 
 
-def _support_closed_form(inside: np.ndarray, over: np.ndarray, h0: np.ndarray) -> np.ndarray:
+def _support_closed_form(inside: np.ndarray, over: np.ndarray, rows: np.ndarray, h0b: np.ndarray) -> np.ndarray:
     """:func:`slope_deficit_batch`'s sweep for all rows at once: an empty cell is support iff the first
-    cell of material above it in its column is an overhang. inside, over : (q, H, ...) bool; h0 : (q,)."""
+    cell of material above it in its column is an overhang. inside, over : (q, H, ...) bool; rows, h0b :
+    the row index and each part's base row, shaped to broadcast against them."""
     q, H = inside.shape[:2]
-    rows = np.arange(H).reshape((1, H) + (1,) * (inside.ndim - 2))
     # key of a material cell: 2 (H - row) + over, so the largest key at or above a cell is the lowest
     # material above it, and its last bit says whether that one overhangs
     dt = np.int16 if 2 * H + 1 < 32767 else np.int32
@@ -109,7 +110,7 @@ def _support_closed_form(inside: np.ndarray, over: np.ndarray, h0: np.ndarray) -
     key = np.maximum.accumulate(key[:, ::-1], axis=1)[:, ::-1]
     carry = np.zeros_like(inside)
     carry[:, :-1] = (key[:, 1:] & 1).astype(bool)  # the first material strictly above overhangs
-    carry &= ~inside & (rows > h0.reshape((q, 1) + (1,) * (inside.ndim - 2)))  # the base row forgiven
+    carry &= ~inside & (rows > h0b)  # the base row forgiven
     return carry.reshape(q, -1).sum(axis=1).astype(np.int64)
 
 
