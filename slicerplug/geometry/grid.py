@@ -79,8 +79,8 @@ def voxelize_mesh(vertices: np.ndarray, faces: np.ndarray, pitch: float, *, orig
     """Voxels of a closed triangle mesh whose centre lies inside it, by column parity along z.
 
     Every triangle is rasterised onto the (x, y) column centres it covers (vectorised over
-    triangles); the z crossings of each column are sorted and a voxel centre is inside when an odd
-    number of crossings lies below it.
+    triangles); a voxel centre is inside when an odd number of its column's crossings lies below it
+    (a running count of crossings along each column, no sort).
 
     vertices : (v, 3) float, faces : (f, 3) int; origin (centre of voxel 0) and dims default to the
     mesh's bounding box. Returns occ : (nx, ny, nz) bool, origin : (3,).
@@ -92,50 +92,48 @@ def voxelize_mesh(vertices: np.ndarray, faces: np.ndarray, pitch: float, *, orig
         dims = np.maximum(np.ceil((hi - lo) / pitch).astype(int), 1)
     origin = np.asarray(origin, dtype=float)
     nx, ny, nz = (int(d) for d in dims)
-    tri = vertices[faces]  # (f, 3, 3)
-    # Column index range covered by each triangle's xy bounding box (column centres at origin + i*pitch).
-    tmin = np.ceil((tri[:, :, :2].min(axis=1) - origin[:2]) / pitch - 1e-9).astype(np.int64)
-    tmax = np.floor((tri[:, :, :2].max(axis=1) - origin[:2]) / pitch + 1e-9).astype(np.int64)
-    tmin = np.maximum(tmin, 0)
-    tmax = np.minimum(tmax, [nx - 1, ny - 1])
+    # column index range covered by each triangle's xy bounding box (column centres at origin + i*pitch):
+    # the vertices scaled once, the three corners compared pairwise (a min over a (f, 3) axis is strided)
+    vxy = (vertices[:, :2] - origin[:2]) / pitch
+    c0, c1, c2 = vxy[faces[:, 0]], vxy[faces[:, 1]], vxy[faces[:, 2]]
+    tmin = np.maximum(np.ceil(np.minimum(np.minimum(c0, c1), c2) - 1e-9).astype(np.int64), 0)
+    tmax = np.minimum(np.floor(np.maximum(np.maximum(c0, c1), c2) + 1e-9).astype(np.int64), [nx - 1, ny - 1])
     spans = np.maximum(tmax - tmin + 1, 0)
     counts = spans[:, 0] * spans[:, 1]
     keep = counts > 0
-    tri, tmin, spans, counts = tri[keep], tmin[keep], spans[keep], counts[keep]
-    owner = np.repeat(np.arange(len(tri)), counts)
-    local = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-    ci = tmin[owner, 0] + local // spans[owner, 1]
-    cj = tmin[owner, 1] + local % spans[owner, 1]
-    px = origin[0] + ci * pitch
-    py = origin[1] + cj * pitch
-    a, b, c = tri[owner, 0], tri[owner, 1], tri[owner, 2]
-    # Barycentric coordinates in xy; a tiny consistent tie-break avoids double counting shared edges.
-    v0 = b[:, :2] - a[:, :2]
-    v1 = c[:, :2] - a[:, :2]
+    tri, tmin, spans, counts = vertices[faces[keep]], tmin[keep], spans[keep], counts[keep]
+    a = tri[:, 0]
+    v0 = tri[:, 1, :2] - a[:, :2]
+    v1 = tri[:, 2, :2] - a[:, :2]
     det = v0[:, 0] * v1[:, 1] - v0[:, 1] * v1[:, 0]
-    ok = np.abs(det) > 1e-18
-    wx = px - a[:, 0] + 1e-9 * pitch
-    wy = py - a[:, 1] + 3.7e-9 * pitch
-    with np.errstate(divide="ignore", invalid="ignore"):
-        l1 = (wx * v1[:, 1] - wy * v1[:, 0]) / det
-        l2 = (v0[:, 0] * wy - v0[:, 1] * wx) / det
-        inside = ok & (l1 >= 0) & (l2 >= 0) & (l1 + l2 <= 1)
-        z = a[:, 2] + l1 * (b[:, 2] - a[:, 2]) + l2 * (c[:, 2] - a[:, 2])
+    keep = np.abs(det) > 1e-18  # triangles seen edge-on cross no column
+    # what every (triangle, column) pair needs, per triangle once, gathered in one take per pair:
+    # corner a (x, y), edges v0, v1 (x, y), det, a's z and the edges' z rises, column range start, span
+    per_tri = np.stack([a[:, 0], a[:, 1], v0[:, 0], v0[:, 1], v1[:, 0], v1[:, 1], det, a[:, 2],
+                        tri[:, 1, 2] - a[:, 2], tri[:, 2, 2] - a[:, 2], tmin[:, 0], tmin[:, 1], spans[:, 1]],
+                       axis=1)[keep]
+    counts = counts[keep]
+    owner = np.repeat(np.arange(len(per_tri)), counts)
+    local = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    g = per_tri[owner]  # (pairs, 13)
+    span1 = g[:, 12].astype(np.int64)
+    ci = g[:, 10].astype(np.int64) + local // span1
+    cj = g[:, 11].astype(np.int64) + local % span1
+    # barycentric coordinates in xy; a tiny consistent tie-break avoids double counting shared edges
+    wx = origin[0] + ci * pitch - g[:, 0] + 1e-9 * pitch
+    wy = origin[1] + cj * pitch - g[:, 1] + 3.7e-9 * pitch
+    l1 = (wx * g[:, 5] - wy * g[:, 4]) / g[:, 6]
+    l2 = (g[:, 2] * wy - g[:, 3] * wx) / g[:, 6]
+    inside = (l1 >= 0) & (l2 >= 0) & (l1 + l2 <= 1)
+    g, l1, l2 = g[inside], l1[inside], l2[inside]
+    z = g[:, 7] + l1 * g[:, 8] + l2 * g[:, 9]
     col = (ci * ny + cj)[inside]
-    z = z[inside]
-    occ = np.zeros((nx * ny, nz), dtype=bool)
-    if len(col):
-        # Sort crossings by (column, z); voxel centre k of column is inside if #crossings below is odd.
-        order = np.lexsort((z, col))
-        col, z = col[order], z[order]
-        zc = origin[2] + pitch * np.arange(nz)
-        key_cross = col.astype(np.float64) * (nz + 2) + (z - origin[2]) / pitch + 1.0
-        cols_all = np.arange(nx * ny)
-        key_vox = (cols_all[:, None] * (nz + 2) + (zc - origin[2])[None, :] / pitch + 1.0).ravel()
-        below = np.searchsorted(key_cross, key_vox, side="left")
-        start = np.searchsorted(col, cols_all, side="left")
-        n_below = below.reshape(nx * ny, nz) - start[:, None]
-        occ = (n_below % 2) == 1
+    # voxel centre k of a column is inside when an odd number of crossings lies below it: a crossing
+    # at s pitches above centre 0 flips every centre k > s, i.e. k >= floor(s) + 1 (a flip count per
+    # (column, first flipped k), then a running sum along the column)
+    first = np.clip(np.floor((z - origin[2]) / pitch).astype(np.int64) + 1, 0, nz)
+    flips = np.bincount(col * (nz + 1) + first, minlength=nx * ny * (nz + 1)).reshape(nx * ny, nz + 1)
+    occ = (np.cumsum(flips[:, :nz], axis=1) % 2) == 1
     return occ.reshape(nx, ny, nz), origin
 
 
