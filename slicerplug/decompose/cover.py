@@ -102,12 +102,22 @@ WALL_CAP = 4.0  # a solve also stops after this many times its limit in wall sec
 def _solve(model, *, time_limit_s: float, seed: int):
     """One CP-SAT solve, limited in *deterministic* time (CP-SAT's work units, about a second each on a
     current core): one worker and a fixed seed give the same result whatever else the machine runs,
-    where a wall-clock limit made a hard cover's answer depend on the load."""
+    where a wall-clock limit made a hard cover's answer depend on the load.
+
+    Set partitioning over a few dozen blocks is an LP-tight problem: the full linear relaxation
+    (``linearization_level=2``) proves the optimum sooner, and presolve probing (every Boolean fixed
+    both ways, thousands of candidates) costs more than it prunes. On the 20 slowest cover problems of
+    six real models the two settings cut the solver time 92 -> 21 s (extruder_idler 47 -> 11 s): the
+    same covers on 17, equal-waste ties on 2, and on one part count that had stopped at the limit
+    (waste 3504) the proven optimum (2080); on 230 ordinary ones (2D examples, mushroom, lamp, cow,
+    coat hook) 1.5 -> 0.9 s, 228 the same covers, 2 ties."""
     solver = cp_model.CpSolver()
     solver.parameters.max_deterministic_time = float(time_limit_s)
     solver.parameters.max_time_in_seconds = WALL_CAP * float(time_limit_s)
     solver.parameters.num_workers = 1
     solver.parameters.random_seed = int(seed)
+    solver.parameters.linearization_level = 2
+    solver.parameters.cp_model_probing_level = 0
     return solver, solver.Solve(model)
 
 
