@@ -149,10 +149,25 @@ def decompose_model(source: str | Path | Shape, out_dir: str | Path, options: Op
     shape = source if isinstance(source, Shape) else load_shape(source)
     params = slope_params(options.params, shape.dimension, profile=options.profile,
                           strict_pyramidal=options.strict_pyramidal)
-    decomp = decompose(shape, params, progress=progress)
-    return write_result(decomp, out_dir, params=params, export=options.export, connectors=options.connectors,
-                        profile=options.profile, rank=options.rank, picture=options.picture, progress=progress,
-                        t0=t0, jobs=options.jobs)
+    workers = None
+    if _ranked(shape, options.rank, options.export) and options.jobs >= 2:
+        from .result.ranking import RankingWorkers
+
+        # the whole's orientation search (the ranking's longest job) on a second core beside the engine
+        workers = RankingWorkers.start(shape.mesh, options.profile, jobs=options.jobs)
+    try:
+        decomp = decompose(shape, params, progress=progress)
+        return write_result(decomp, out_dir, params=params, export=options.export, connectors=options.connectors,
+                            profile=options.profile, rank=options.rank, picture=options.picture, progress=progress,
+                            t0=t0, jobs=options.jobs, workers=workers)
+    finally:
+        if workers is not None:
+            workers.close()
+
+
+def _ranked(shape: Shape, rank, export: bool) -> bool:
+    """Whether a run's alternatives are ordered by the cost model (3D, exported, a cost-model rank)."""
+    return bool(rank) and shape.dimension == 3 and export and RankBy.parse(rank, what="rank") is not RankBy.PD_SCORE
 
 
 def slope_params(params: Params, dimension: int, *, profile=None, strict_pyramidal: bool = False) -> Params:
@@ -169,12 +184,15 @@ def slope_params(params: Params, dimension: int, *, profile=None, strict_pyramid
 
 def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, export: bool = True,
                  connectors: str = "pins", profile=None, rank: str | None = None, picture: bool = True,
-                 progress: Reporter | None = None, t0: float | None = None, jobs: int = 1) -> Result:
+                 progress: Reporter | None = None, t0: float | None = None, jobs: int = 1,
+                 workers=None) -> Result:
     """Rank ``decomp``'s alternatives (3D, cost model), export the best once, draw the picture, and write
     summary.json + labels.npz into ``out_dir``; returns the :class:`Result`.
 
     Steps: typed :class:`~slicerplug.result.model.Result` from the run -> (3D, ``rank``) ordered by the cost
     model in memory -> (3D, ``export``) the best's parts cut, placed and written -> picture -> the files.
+    workers : :class:`~slicerplug.result.ranking.RankingWorkers` started before the engine (the ranking
+        runs in them; ``jobs`` is then not used)
     """
     from .result.files import write_result as write_files
     from .result.summary import part_polygons, result_from_decomposition
@@ -183,7 +201,7 @@ def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, 
     shape: Shape = decomp.shape
     out_dir = Path(out_dir)
     ranked = bool(rank) and shape.dimension == 3 and export
-    if ranked and RankBy.parse(rank, what="rank") is not RankBy.PD_SCORE:
+    if _ranked(shape, rank, export):
         from .decompose.alternatives import pareto_alternatives
 
         kept = pareto_alternatives(decomp)  # only these are worth cutting and costing
@@ -196,7 +214,8 @@ def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, 
             from .result.ranking import rank_result
 
             progress.stage("ranking by the cost model")
-            result = rank_result(result, shape.mesh, profile=profile, rank=rank, jobs=jobs, progress=progress)
+            result = rank_result(result, shape.mesh, profile=profile, rank=rank, jobs=jobs, workers=workers,
+                                 progress=progress)
         if shape.dimension == 3 and export:
             progress.stage("exporting parts")
             _export_best(result, shape.mesh, tmp, connectors=connectors, profile=profile, progress=progress)

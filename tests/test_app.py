@@ -122,6 +122,14 @@ def test_ranking_in_processes_matches_in_process(tmp_path, monkeypatch):
     assert len(one.alternatives) >= 2
     assert [a.cost for a in one.alternatives] == [a.cost for a in two.alternatives]
     assert one.ranking == two.ranking
+    # workers started before the engine (the whole costed beside it): the same ranking again
+    from costmodel.profiles import load_profile
+
+    with ranking.RankingWorkers(decomp.shape.mesh, load_profile(None), jobs=2) as workers:
+        early = write_result(decomp, tmp_path / "early", workers=workers, **kw)
+        assert workers.whole() is not None  # the whole came from its worker
+    assert [a.cost for a in one.alternatives] == [a.cost for a in early.alternatives]
+    assert one.ranking == early.ranking
 
 
 def test_a_2d_run_imports_no_plotting_or_mesh_library(tmp_path):
@@ -138,3 +146,18 @@ def test_a_2d_run_imports_no_plotting_or_mesh_library(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["0", "[]"]
     assert (tmp_path / "out" / "decomposition.png").stat().st_size > 1000
+
+
+def test_ranking_workers_start_only_where_they_pay(monkeypatch):
+    """The early workers start for two or more jobs on a whole big enough to repay a process start."""
+    from costmodel.profiles import load_profile
+    from slicerplug.result import ranking
+
+    box = trimesh.creation.box(extents=(10.0, 10.0, 10.0))
+    assert ranking.RankingWorkers.start(box, None, jobs=1) is None
+    assert ranking.RankingWorkers.start(box, None, jobs=2) is None  # 10 mm: in-process is faster
+    monkeypatch.setattr(ranking, "EARLY_MIN_VOXELS", 0.0)
+    workers = ranking.RankingWorkers.start(box, None, jobs=2)
+    with workers:
+        here = ranking._whole_cost(box.vertices, box.faces, load_profile(None))
+        assert workers.whole().to_dict(layers=False) == here.to_dict(layers=False)

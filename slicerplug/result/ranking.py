@@ -156,7 +156,8 @@ def _surplus_cuts(order: list[int], alts: list[Alternative], *, keep: int) -> se
 
 
 def rank_result(result: Result, whole_mesh, *, profile=None, rank: str = "fewest_parts",
-                keep_cuts: int = 2, jobs: int = 1, progress=None) -> Result:
+                keep_cuts: int = 2, jobs: int = 1, workers: "RankingWorkers | None" = None,
+                progress=None) -> Result:
     """Cost every alternative of a 3D :class:`Result` and order them best first, in memory.
 
     Each alternative's parts are cut exactly (no connectors, nothing written) and costed against the
@@ -170,12 +171,14 @@ def rank_result(result: Result, whole_mesh, *, profile=None, rank: str = "fewest
 
     jobs : processes that cut and cost the alternatives (and search the whole's orientation) side by
         side; 1, or a run too small to repay starting them (:func:`_worth_processes`), works in-process
+    workers : :class:`RankingWorkers` started before the engine (the whole's orientation already searched
+        beside it); their processes then cut and cost the alternatives, and ``jobs`` is not used
     """
     from costmodel.profiles import PrinterProfile, load_profile
 
     order = RankBy.parse(rank, what="rank")
     prof = profile if isinstance(profile, PrinterProfile) else load_profile(profile)
-    whole, costs = _cut_and_cost_all(result, whole_mesh, prof, jobs=jobs, progress=progress)
+    whole, costs = _cut_and_cost_all(result, whole_mesh, prof, jobs=jobs, workers=workers, progress=progress)
     costable = [i for i, c in enumerate(costs) if c is not False]
     alts = [{"pd_score": result.alternatives[i].pd_score} for i in costable]
     ranked = sort_ranked(_ranked(alts, [costs[i] for i in costable], whole), order,
@@ -208,18 +211,91 @@ def rank_result(result: Result, whole_mesh, *, profile=None, rank: str = "fewest
 PROCESS_MIN_VOXELS = 2e8
 
 
-def _worth_processes(whole_mesh, result: Result, jobs: int, prof) -> bool:
+# The whole's orientation search alone (8 or more rasters of the whole) from which it is started beside the
+# engine, before the alternatives are known (:class:`RankingWorkers`)
+EARLY_MIN_VOXELS = 5e7
+
+
+def _whole_voxels(whole_mesh, prof) -> float:
+    """Cells of the cost model's raster of the whole (capped at its VOXEL_BUDGET, as the cost model is)."""
     from costmodel.mesh.cost import PIXEL_MM, VOXEL_BUDGET
 
+    voxel_mm3 = PIXEL_MM * PIXEL_MM * prof.layer_height_mm  # the cost model's raster cell
+    return min(float(np.prod(np.ptp(np.asarray(whole_mesh.vertices), axis=0))) / voxel_mm3, VOXEL_BUDGET)
+
+
+def _worth_processes(whole_mesh, result: Result, jobs: int, prof) -> bool:
     if jobs < 2 or len(result.alternatives) < 2:
         return False
-    voxel_mm3 = PIXEL_MM * PIXEL_MM * prof.layer_height_mm  # the cost model's raster cell
-    voxels = min(float(np.prod(np.ptp(whole_mesh.vertices, axis=0))) / voxel_mm3, VOXEL_BUDGET)
     rasters = 8 + sum(a.part_count for a in result.alternatives)
-    return voxels * rasters >= PROCESS_MIN_VOXELS
+    return _whole_voxels(whole_mesh, prof) * rasters >= PROCESS_MIN_VOXELS
 
 
-def _cut_and_cost_all(result: Result, whole_mesh, prof, *, jobs: int, progress=None):
+def _spawn_pool(jobs: int):
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawn: no fork of OR-tools' or manifold3d's threads
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"))
+
+
+def _warm() -> None:
+    """A worker's imports, done while the engine runs (the first alternative then starts at once)."""
+    import costmodel  # noqa: F401
+    import manifold3d  # noqa: F401
+    import trimesh  # noqa: F401
+
+    from ..parts import export  # noqa: F401
+
+
+class RankingWorkers:
+    """Worker processes for the ranking, started before the engine: the whole model's best orientation
+    (the ranking's longest single job, several seconds on an 80 mm model) needs only the input mesh, so it
+    is searched on a second core while the engine runs on the first (the engine is one process: numpy
+    and a one-worker CP-SAT); the other workers import meanwhile, and the alternatives are then cut and
+    costed in the warm processes. Results are the in-process ones (the same functions, the same inputs).
+
+    Use as a context manager (the processes end with it). :meth:`start` returns None where it does not
+    pay: fewer than two jobs, or a whole too small (:data:`EARLY_MIN_VOXELS`) to repay a process start.
+    """
+
+    def __init__(self, whole_mesh, prof, *, jobs: int):
+        self.pool = _spawn_pool(jobs)
+        v, f = np.asarray(whole_mesh.vertices), np.asarray(whole_mesh.faces)
+        self._whole = self.pool.submit(_whole_cost, v, f, prof)
+        for _ in range(jobs - 1):
+            self.pool.submit(_warm)
+
+    @classmethod
+    def start(cls, whole_mesh, profile=None, *, jobs: int) -> "RankingWorkers | None":
+        from costmodel.profiles import PrinterProfile, load_profile
+
+        prof = profile if isinstance(profile, PrinterProfile) else load_profile(profile)
+        if jobs < 2 or _whole_voxels(whole_mesh, prof) * 8 < EARLY_MIN_VOXELS:
+            return None
+        return cls(whole_mesh, prof, jobs=jobs)
+
+    def whole(self):
+        """The whole's cost from its worker, or None when the worker died (the caller costs it in-process)."""
+        from concurrent.futures.process import BrokenProcessPool
+
+        try:
+            return self._whole.result()
+        except BrokenProcessPool:
+            return None
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _cut_and_cost_all(result: Result, whole_mesh, prof, *, jobs: int, workers: RankingWorkers | None = None,
+                      progress=None):
     """The whole's best-orientation cost, and per alternative: its parts' costs (list of PrintCost), None
     for a one-part alternative (the whole itself), or False when its cut leaves a part that is no solid."""
     v, f = np.asarray(whole_mesh.vertices), np.asarray(whole_mesh.faces)
@@ -228,34 +304,34 @@ def _cut_and_cost_all(result: Result, whole_mesh, prof, *, jobs: int, progress=N
     todo = [i for i, t in enumerate(tasks) if t is not None]
     costs: list = [None] * len(tasks)
     total = len(todo) + 1
-    if not _worth_processes(whole_mesh, result, jobs, prof):
+    if workers is None and not _worth_processes(whole_mesh, result, jobs, prof):
         whole = _whole_cost(v, f, prof)
         for n, i in enumerate(todo):
             costs[i] = _cut_and_cost(v, f, *tasks[i], prof)
             if progress:
                 progress.advance(n + 2, total, "alternatives")
         return whole, costs
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures.process import BrokenProcessPool
 
-    ctx = multiprocessing.get_context("spawn")  # no fork of OR-tools' or manifold3d's threads
     done: set[int] = set()
     whole = None
+    pool = workers.pool if workers is not None else _spawn_pool(min(jobs, total))
     try:
-        with ProcessPoolExecutor(max_workers=min(jobs, total), mp_context=ctx) as pool:
-            whole_f = pool.submit(_whole_cost, v, f, prof)  # the longest job first
-            futs = {pool.submit(_cut_and_cost, v, f, *tasks[i], prof): i for i in todo}
-            for n, (fut, i) in enumerate(futs.items()):
-                costs[i] = fut.result()
-                done.add(i)
-                if progress:
-                    progress.advance(n + 1, total, "alternatives")
-            whole = whole_f.result()
+        whole_f = None if workers is not None else pool.submit(_whole_cost, v, f, prof)  # the longest job first
+        futs = {pool.submit(_cut_and_cost, v, f, *tasks[i], prof): i for i in todo}
+        for n, (fut, i) in enumerate(futs.items()):
+            costs[i] = fut.result()
+            done.add(i)
+            if progress:
+                progress.advance(n + 1, total, "alternatives")
+        whole = workers.whole() if workers is not None else whole_f.result()
     except BrokenProcessPool:
         # a worker died (out of memory, or a caller's unguarded __main__ re-run under spawn): the rest
         # in-process, same results
         pass
+    finally:
+        if workers is None:
+            pool.shutdown(wait=True, cancel_futures=True)
     if whole is None:
         whole = _whole_cost(v, f, prof)
     for i in todo:
