@@ -242,3 +242,25 @@ def test_batched_deficit_is_the_single_mask_deficit():
             want = [raster_measures(dg, m)[1] for m in masks]
             assert masks_deficit(dg, masks).tolist() == want
             assert sum(want) > 0
+
+
+def test_covers_alone_3d_cross_exports_pyramidal_parts(tmp_path):
+    """The 3D 2PD cross of the benchmark (case 19: a post through a bar, randomly placed): its 2-part
+    cover must hold as exported parts, each of exact pyramidality >= 0.9 along its print +z (the 2PD
+    criterion). The cut along the bar's slanted top face used to leave a zero-volume sheet of it on the
+    post, which then stood 13 mm above its bed (exact pyramidality 0.50)."""
+    import trimesh
+
+    from slicerplug.app import write_result
+
+    geom, truth = synthetic.random_2pd(np.random.default_rng(1019), dimension=3)
+    assert truth.family == "cross"
+    d = decompose(shape_from_mesh(geom), Params(seed=0, planar_cuts=0, bsp=False))
+    assert d.best.part_count == 2 and d.best.source == "cover"
+    doc = write_result(d, tmp_path, params=Params(), connectors="none", picture=False, rank=None).to_summary()
+    vols = []
+    for p in doc["parts"]:
+        m = trimesh.load(tmp_path / p["file"], force="mesh")
+        assert synthetic.pyramidality(m, [0, 0, 1]) >= 0.9, p["file"]
+        vols.append(m.volume)
+    assert sum(vols) == pytest.approx(geom.volume, rel=5e-3)
