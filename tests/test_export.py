@@ -11,7 +11,7 @@ import trimesh
 from manifold3d import Manifold
 
 from slicerplug.testing.containment import points_inside
-from slicerplug.parts.cutting import CLEAR_MM, interface_patches, to_manifold, to_trimesh
+from slicerplug.parts.cutting import interface_patches, to_manifold, to_trimesh
 from slicerplug.errors import ExportError
 from slicerplug.parts.export import export_all, export_parts
 from slicerplug.parts.placement import pack, rotation_to_z
@@ -118,16 +118,14 @@ def test_mushroom_cut_is_exactly_at_the_label_plane(tmp_path):
     assert parts[0].volume_mm3 == pytest.approx(stem_vol, rel=0.01)
     assert parts[1].volume_mm3 == pytest.approx(cap_vol, rel=0.01)
     for p, bottom_r in zip(parts, (6.0, 15.0)):
-        # the up-vectors were 2-3 degrees off; both parts now rest exactly on the cut face: the cap's
-        # underside z = 20, the cut CLEAR_MM below it (the face stays whole on the cap's side)
+        # the up-vectors were 2-3 degrees off; both parts now rest exactly on the cut face z = 20
         assert p.up_source.startswith("interface")
         assert abs(abs(p.up[2]) - 1.0) < 1e-12
         f = p.interfaces[0]
-        assert f["point"][2] == pytest.approx(20.0 - CLEAR_MM, abs=1e-9)
+        assert f["point"][2] == pytest.approx(20.0, abs=1e-9)
         assert f["area_mm2"] == pytest.approx(np.pi * 36, rel=0.01)
-        # the cut face lies on the bed: the bottom layer is the stem disk / the whole flat cap (the cap
-        # rests on the CLEAR_MM of stem its face kept, a micrometre: the section is taken just above it)
-        section = p.mesh.section(plane_origin=(0, 0, 2 * CLEAR_MM), plane_normal=(0, 0, 1))
+        # the cut face lies on the bed: the bottom layer is the stem disk / the whole flat cap
+        section = p.mesh.section(plane_origin=(0, 0, 1e-6), plane_normal=(0, 0, 1))
         assert section is not None
         assert section.to_2D()[0].area == pytest.approx(np.pi * bottom_r**2, rel=0.02)
 

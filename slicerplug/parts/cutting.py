@@ -29,9 +29,6 @@ from .snapping import FaceSnapper
 from .interfaces import InterfaceCache, measure_interfaces
 from .patches import Patch, Voxels, _auxiliary_plane, _fragment_plane, interface_patches, labelled_voxels
 
-# a cut snapped onto a flat face of the model stops this far past it (snapping.FaceSnapper: no face on a cut)
-CLEAR_MM = 1e-3
-
 __all__ = ["CutResult", "Patch", "Voxels", "checked", "cut_along_labels", "interface_patches", "labelled_voxels",
            "measure_interfaces", "to_manifold", "to_trimesh"]
 
@@ -144,8 +141,7 @@ def cut_along_labels(mesh: trimesh.Trimesh, labels: np.ndarray, origin: np.ndarr
     sliver = 1e-9 * solid.volume()
     patches = interface_patches(labels, origin, pitch, ups=ups)
     cutter = _Cutter(vox=vox, patches=patches, ups=ups, min_voxels=min_voxels, min_share=min_share, max_aux=max_aux,
-                     sliver=sliver, snap=FaceSnapper(mesh.vertices, mesh.faces, reach_mm=pitch,
-                                                     min_area_mm2=4.0 * pitch**2, clear_mm=CLEAR_MM))
+                     sliver=sliver, snap=FaceSnapper(mesh.vertices, mesh.faces, reach_mm=pitch, min_area_mm2=4.0 * pitch**2))
     frags, frag_label = cutter.run(list(shells))
     manifolds = []
     for label in range(vox.k):

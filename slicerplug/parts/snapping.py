@@ -6,14 +6,6 @@ face leaves a thin stub under the part above it, which then floats off the bed a
 everywhere — exactly what the decomposition was for. A plane whose normal is within ``max_angle_deg``
 of a face normal and whose offset is within ``reach`` of that face's plane moves onto it, provided the
 faces on that plane have at least ``min_area_mm2`` of area.
-
-A plane on a face to within rounding (a slanted face's vertices scatter by 1e-15 mm about it, and the
-exact cut's planes are rounded to 12 digits) cuts through the face wherever rounding puts a vertex on
-the other side: the pieces come out with zero-volume sheets of it attached (the 2PD cross cut along its
-bar's slanted top face: the post above took a flat sheet of the bar's top with it, which set the post's
-lowest point, so the exported post stood 13 mm above its bed, exact pyramidality 0.50). With ``clear_mm`` the snapped plane stops that far past the face, on the side its outward
-normal points to: the face, and all of its solid, stay on one side, and the other piece starts
-``clear_mm`` beyond it (a micrometre: far below a layer, well above manifold3d's tolerance).
 """
 from __future__ import annotations
 
@@ -29,7 +21,7 @@ class FaceSnapper:
     """
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray | None, *, reach_mm: float,
-                 max_angle_deg: float = 2.0, min_area_mm2: float = 1.0, clear_mm: float = 0.0):
+                 max_angle_deg: float = 2.0, min_area_mm2: float = 1.0):
         if faces is None:
             seg = np.asarray(vertices, float)
             vec = seg[:, 1] - seg[:, 0]
@@ -49,7 +41,6 @@ class FaceSnapper:
         self._cos = float(np.cos(np.radians(max_angle_deg)))
         self._reach = float(reach_mm)
         self._min_area = float(min_area_mm2)
-        self._clear = float(clear_mm)
 
     def offset(self, normal: np.ndarray, offset: float) -> float:
         """The snapped offset (unchanged when no flat face is close enough)."""
@@ -63,14 +54,12 @@ class FaceSnapper:
         if not near.any():
             return float(offset)
         d, a = d[near], self._areas[par][near]
-        facing = np.sign(self._normals[par][near] @ n)  # +1: the face's outward normal along n
         key = np.round(d / 0.01).astype(np.int64)  # face planes 0.01 mm apart are one plane
         uk, inv = np.unique(key, return_inverse=True)
         area = np.bincount(inv, weights=a)
         level = np.bincount(inv, weights=a * d) / area
-        side = np.sign(np.bincount(inv, weights=a * facing))  # the faces' side, by area
         good = area >= self._min_area
         if not good.any():
             return float(offset)
-        k = np.flatnonzero(good)[np.argmin(np.abs(level[good] - offset))]
-        return float(level[k] + self._clear * side[k])
+        cand = level[good]
+        return float(cand[np.argmin(np.abs(cand - offset))])
