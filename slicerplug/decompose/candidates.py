@@ -17,7 +17,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import networkx as nx
 import numpy as np
 
 from ..geometry.grid import DirectionGrid
@@ -146,14 +145,40 @@ def block_up_vectors(block_of_sample: np.ndarray, base_parts: np.ndarray, part_c
     return ups
 
 
-def block_graph(block_of_sample: np.ndarray, neighbour_pairs: np.ndarray, n_blocks: int) -> nx.Graph:
+class BlockGraph:
+    """Blocks as nodes, an edge where two blocks have face-adjacent samples.
+
+    adj[b] : dict neighbour -> contact (face-adjacent sample pairs), neighbours in edge order (a dozen
+    blocks: plain dicts, where a graph library's import alone cost a 2D run 0.15-0.3 s)
+    """
+
+    def __init__(self, n_blocks: int):
+        self.adj: list[dict[int, int]] = [{} for _ in range(n_blocks)]
+
+    def add_edge(self, u: int, v: int, contact: int) -> None:
+        self.adj[u][v] = contact
+        self.adj[v][u] = contact
+
+    def is_connected(self, nodes) -> bool:
+        """Whether ``nodes`` (a non-empty set of blocks) is connected by edges among themselves."""
+        nodes = set(nodes)
+        start = next(iter(nodes))
+        seen, todo = {start}, [start]
+        while todo:
+            for k in self.adj[todo.pop()]:
+                if k in nodes and k not in seen:
+                    seen.add(k)
+                    todo.append(k)
+        return len(seen) == len(nodes)
+
+
+def block_graph(block_of_sample: np.ndarray, neighbour_pairs: np.ndarray, n_blocks: int) -> BlockGraph:
     """Blocks as nodes, an edge where two blocks have face-adjacent samples (weight = contact)."""
     a, b = block_of_sample[neighbour_pairs[:, 0]], block_of_sample[neighbour_pairs[:, 1]]
     cross = a != b
     lo, hi = np.minimum(a[cross], b[cross]), np.maximum(a[cross], b[cross])
     key, cnt = np.unique(lo.astype(np.int64) * n_blocks + hi, return_counts=True)
-    g = nx.Graph()
-    g.add_nodes_from(range(n_blocks))
+    g = BlockGraph(n_blocks)
     for k, c in zip(key.tolist(), cnt.tolist()):
         g.add_edge(k // n_blocks, k % n_blocks, contact=c)
     return g
@@ -175,7 +200,7 @@ class Candidates:
     pruned_by_ups: int = 0
 
 
-def enumerate_candidates(graph: nx.Graph, profiles: BlockProfiles, block_ups: np.ndarray, *,
+def enumerate_candidates(graph: BlockGraph, profiles: BlockProfiles, block_ups: np.ndarray, *,
                          prune_below: float = 0.5, max_candidates: int = 4000,
                          max_size: int | None = None) -> Candidates:
     """Grow candidate parts by size (§4.3): size-(j+1) parts add one adjacent block sharing an up.

@@ -24,10 +24,9 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 
-import networkx as nx
 import numpy as np
 
-from .candidates import BlockProfiles, Candidates, part_pyramidality
+from .candidates import BlockGraph, BlockProfiles, Candidates, part_pyramidality
 
 
 @dataclass(frozen=True)
@@ -50,7 +49,7 @@ def _measure(profiles: BlockProfiles, members: np.ndarray) -> tuple[np.ndarray, 
     return pym[0], int(deficit[0].min())
 
 
-def resolve_overlap(chosen: np.ndarray, profiles: BlockProfiles, graph: nx.Graph, *,
+def resolve_overlap(chosen: np.ndarray, profiles: BlockProfiles, graph: BlockGraph, *,
                     max_exhaustive: int = 512, sweeps: int = 4) -> Resolved | None:
     """Give every block covered by several chosen parts to one of them (least total waste).
 
@@ -69,7 +68,7 @@ def resolve_overlap(chosen: np.ndarray, profiles: BlockProfiles, graph: nx.Graph
         key = mem.tobytes()
         if key not in cache:
             blocks = np.flatnonzero(mem)
-            if len(blocks) == 0 or not nx.is_connected(graph.subgraph(blocks.tolist())):
+            if len(blocks) == 0 or not graph.is_connected(blocks.tolist()):
                 cache[key] = None
             else:
                 cache[key] = _measure(profiles, mem)
