@@ -11,6 +11,14 @@ turn, with the same time limit and seed; the per-part-count wastes must agree (t
 stop early after a zero-waste cover: part counts beyond it are not compared).
 
     nice python benchmarks/cover_solver.py [--shapes examples/house.geojson,/tmp/spool.stl] [--samples N]
+
+``--against defaults``: instead of the direct formulation, the current one with CP-SAT's default search
+parameters (what :func:`slicerplug.decompose.cover._solve` used until 5f8659b: no ``linearization_level``,
+presolve probing on) against the current parameters, on the same captured problems; "same covers" counts
+problems whose covers (part counts, wastes and chosen candidates) are identical, "same wastes" those with
+the same least waste per part count, "lower" those where the current parameters proved a lower waste.
+
+    python benchmarks/cover_solver.py --against defaults --shapes meshes/extruder_idler.obj,meshes/frog_legs.obj
 """
 from __future__ import annotations
 
@@ -58,6 +66,58 @@ def _reference(members, waste, *, max_parts, mode, time_limit_s, seed, first_onl
     return out
 
 
+def _default_params_solve(model, *, time_limit_s: float, seed: int):
+    """cover._solve as it was until 5f8659b: CP-SAT's default search parameters."""
+    from ortools.sat.python import cp_model
+
+    from slicerplug.decompose.cover import WALL_CAP
+
+    solver = cp_model.CpSolver()
+    solver.parameters.max_deterministic_time = float(time_limit_s)
+    solver.parameters.max_time_in_seconds = WALL_CAP * float(time_limit_s)
+    solver.parameters.num_workers = 1
+    solver.parameters.random_seed = int(seed)
+    return solver, solver.Solve(model)
+
+
+def _against_defaults(specs, samples) -> None:
+    from slicerplug.decompose import cover
+    from slicerplug.decompose.cover import solve_covers
+
+    print("| shape | problems | largest (candidates × blocks) | defaults s | current s | ratio | same covers | same wastes | lower |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    tot = np.zeros(6)
+    for spec in specs:
+        probs = _capture(_shape(spec), samples)
+        secs = [0.0, 0.0]
+        same = wastes = lower = 0
+        for members, waste, kw in probs:
+            got = []
+            for k, solve in enumerate((_default_params_solve, cover._solve)):
+                real = cover._solve
+                cover._solve = solve
+                try:
+                    t = time.perf_counter()
+                    res = solve_covers(members, waste, **kw)
+                    secs[k] += time.perf_counter() - t
+                finally:
+                    cover._solve = real
+                got.append([(c.part_count, c.waste, c.chosen.tolist()) for c in res])
+            old, new = got
+            same += old == new
+            w_old, w_new = dict(c[:2] for c in old), dict(c[:2] for c in new)
+            wastes += w_old == w_new
+            lower += w_old.keys() == w_new.keys() and all(w_new[l] <= w_old[l] for l in w_new) and w_old != w_new
+        big = max(probs, key=lambda p: p[0].size, default=None)
+        shape_txt = "–" if big is None else f"{big[0].shape[0]} × {big[0].shape[1]}"
+        print(f"| {spec} | {len(probs)} | {shape_txt} | {secs[0]:.1f} | {secs[1]:.1f} | {secs[0] / max(secs[1], 1e-9):.1f} | "
+              f"{same}/{len(probs)} | {wastes}/{len(probs)} | {lower} |", flush=True)
+        tot += [len(probs), secs[0], secs[1], same, wastes, lower]
+    n = int(tot[0])
+    print(f"| all | {n} | | {tot[1]:.1f} | {tot[2]:.1f} | {tot[1] / max(tot[2], 1e-9):.1f} | {int(tot[3])}/{n} | "
+          f"{int(tot[4])}/{n} | {int(tot[5])} |")
+
+
 def _shape(spec: str):
     from slicerplug.input.shape import load_shape, shape_from_mesh
 
@@ -100,7 +160,12 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--shapes", default=",".join(SHAPES))
     ap.add_argument("--samples", type=int, default=None)
+    ap.add_argument("--against", choices=("direct", "defaults"), default="direct",
+                    help="compare with the direct formulation (default) or with CP-SAT's default parameters")
     args = ap.parse_args()
+    if args.against == "defaults":
+        _against_defaults(args.shapes.split(","), args.samples)
+        return
     print("| shape | problems | largest (candidates × blocks) | direct s | current s | ratio | same wastes |")
     print("|---|---|---|---|---|---|---|")
     tot = [0.0, 0.0, 0, 0]
