@@ -244,15 +244,13 @@ def test_batched_deficit_is_the_single_mask_deficit():
             assert sum(want) > 0
 
 
-@pytest.mark.xfail(strict=True, reason="known: the exact cut along the bar's slanted top face leaves a zero-volume "
-                   "sheet of it on the post, whose lowest point it sets (the post stands 13 mm above its bed)")
 def test_covers_alone_3d_cross_exports_pyramidal_parts(tmp_path):
     """The 3D 2PD cross of the benchmark (case 19: a post through a bar, randomly placed): its 2-part
     cover must hold as exported parts, each of exact pyramidality >= 0.9 along its print +z (the 2PD
-    criterion). The cut along the bar's slanted top face (snapped onto it, to within rounding) leaves a
-    zero-volume sheet of the face on the post, which then stands 13 mm above its bed (exact pyramidality
-    0.50). Stopping snapped cuts 1 µm past the face fixes this case but broke a real one (spice_bracket:
-    a micrometre slab cut off by two such planes went to the wrong part, 85 % -> 70 %), so it is open."""
+    criterion). The cut snapped onto the bar's slanted top face kept its own normal, 1e-7 rad off the
+    face's (a base direction merged from face normals), so it shaved a 2 µm wedge of the bar off onto
+    the post, which then stood on it 13 mm above its bed (exact pyramidality 0.50); a normal that differs
+    from the face's by rounding now takes the face's (snapping.FaceSnapper.plane)."""
     import trimesh
 
     from slicerplug.app import write_result

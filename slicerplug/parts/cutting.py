@@ -250,11 +250,13 @@ class _Cutter:
             if cut is None:
                 continue
             normal, offset = cut
-            snapped = self.snap.offset(normal, offset)
-            side = self.vox.centres[frag.voxels] @ normal > snapped
+            s_normal, snapped = self.snap.plane(normal, offset)
+            side = self.vox.centres[frag.voxels] @ s_normal > snapped
             lab = self.vox.label[frag.voxels]
             if side[lab == label].any() or not side[lab == owner].all():
                 snapped = offset  # the snapped plane would not keep the two labels apart: stay in the gap
+            else:
+                normal = s_normal
             del done[j]
             self.n_aux += 1
             queue.extend(self._split(frag, frag.voxels, normal, snapped, -self.n_aux,
@@ -319,7 +321,7 @@ class _Cutter:
                 normal, offset = _fragment_plane(p, self.vox, vidx, self.ups)
                 self.patch_plane[best] = (normal, offset)
             tag, what = p.plane_id, f"plane cut {self.n_split + 1} (labels {p.a}|{p.b})"
-        offset = self.snap.offset(normal, offset)  # onto a flat face of the model within a voxel
+        normal, offset = self.snap.plane(normal, offset)  # onto a flat face of the model within a voxel
         if best >= 0 and best in self.patch_plane:
             self.patch_plane[best] = (normal, offset)
         return normal, offset, tag, what

@@ -12,6 +12,10 @@ from __future__ import annotations
 import numpy as np
 
 
+# a plane normal this close to the face's (1.4e-5 rad: rounding, not geometry) takes the face's normal
+SAME_DIRECTION_COS = 1.0 - 1e-10
+
+
 class FaceSnapper:
     """Caches the boundary's flat pieces (mesh faces, or polygon edges in 2D); :meth:`offset` snaps
     one plane / line (``normal . x = offset``).
@@ -43,23 +47,53 @@ class FaceSnapper:
         self._min_area = float(min_area_mm2)
 
     def offset(self, normal: np.ndarray, offset: float) -> float:
-        """The snapped offset (unchanged when no flat face is close enough)."""
+        """The snapped offset (unchanged when no flat face is close enough); the normal is kept."""
+        hit = self._level(normal, offset)
+        return float(offset) if hit is None else hit[1]
+
+    def plane(self, normal: np.ndarray, offset: float) -> tuple[np.ndarray, float]:
+        """The snapped plane: onto the face plane itself, its normal included (normal, offset).
+
+        Moving only the offset leaves the plane at the small angle between the given normal and the face's
+        (a base direction merged from several face normals is 1e-7 rad off): across a 20 mm face that is
+        2 µm, and the cut then shaves a wedge of the face's part off onto the other side (the 2PD cross:
+        the post took a 2 µm slab of the bar's top with it, and stood on it 13 mm above its bed). Only a
+        normal that differs from the face's by rounding (:data:`SAME_DIRECTION_COS`) takes the face's: a
+        plane at a real angle (up to ``max_angle_deg``) keeps its own, as :meth:`offset` does (taking the
+        face's normal there changed real answers: spice_bracket's best pair of cuts).
+        """
         n = np.asarray(normal, float)
         n = n / np.linalg.norm(n)
-        par = np.abs(self._normals @ n) >= self._cos
-        if not par.any():
-            return float(offset)
+        hit = self._level(n, offset)
+        if hit is None:
+            return n, float(offset)
+        faces = hit[0]
+        fn = (self._normals[faces] * (self._areas[faces] * np.sign(self._normals[faces] @ n))[:, None]).sum(axis=0)
+        fn /= np.linalg.norm(fn)
+        if fn @ n < SAME_DIRECTION_COS:  # a plane at a real angle to the face keeps its own normal
+            return n, hit[1]
+        level = float((self._centroids[faces] @ fn) @ self._areas[faces] / self._areas[faces].sum())
+        return fn, level
+
+    def _level(self, normal, offset):
+        """(indices of the faces on the snapped level, that level along ``normal``) or None."""
+        n = np.asarray(normal, float)
+        n = n / np.linalg.norm(n)
+        par = np.flatnonzero(np.abs(self._normals @ n) >= self._cos)
+        if not len(par):
+            return None
         d = self._centroids[par] @ n
         near = np.abs(d - offset) <= self._reach
         if not near.any():
-            return float(offset)
-        d, a = d[near], self._areas[par][near]
+            return None
+        idx, d = par[near], d[near]
+        a = self._areas[idx]
         key = np.round(d / 0.01).astype(np.int64)  # face planes 0.01 mm apart are one plane
         uk, inv = np.unique(key, return_inverse=True)
         area = np.bincount(inv, weights=a)
         level = np.bincount(inv, weights=a * d) / area
-        good = area >= self._min_area
-        if not good.any():
-            return float(offset)
-        cand = level[good]
-        return float(cand[np.argmin(np.abs(cand - offset))])
+        good = np.flatnonzero(area >= self._min_area)
+        if not len(good):
+            return None
+        k = good[np.argmin(np.abs(level[good] - offset))]
+        return idx[inv == k], float(level[k])
