@@ -62,16 +62,16 @@ class FaceSnapper:
         plane at a real angle (up to ``max_angle_deg``) keeps its own, as :meth:`offset` does (taking the
         face's normal there changed real answers: spice_bracket's best pair of cuts).
         """
-        n = np.asarray(normal, float)
-        n = n / np.linalg.norm(n)
-        hit = self._level(n, offset)
+        given = np.asarray(normal, float)
+        hit = self._level(given, offset)
         if hit is None:
-            return n, float(offset)
+            return given, float(offset)
+        n = given / np.linalg.norm(given)
         faces = hit[0]
         fn = (self._normals[faces] * (self._areas[faces] * np.sign(self._normals[faces] @ n))[:, None]).sum(axis=0)
         fn /= np.linalg.norm(fn)
         if fn @ n < SAME_DIRECTION_COS:  # a plane at a real angle to the face keeps its own normal
-            return n, hit[1]
+            return given, hit[1]
         level = float((self._centroids[faces] @ fn) @ self._areas[faces] / self._areas[faces].sum())
         return fn, level
 
