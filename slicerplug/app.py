@@ -37,7 +37,9 @@ class Options:
     profile : printer profile for the cost model and the printable slope (a loaded
         :class:`costmodel.profiles.PrinterProfile`, a shipped name or a path; None: the default profile)
     jobs : processes that cut and cost the alternatives side by side (3D ranking); 1 (the library's
-        default): in-process. Worker processes are started with ``spawn``, which re-imports the caller's
+        default): in-process. With 2 or more they start before the engine on an 80 mm-class model, and the
+        first costs the whole model's best orientation while the engine runs
+        (:class:`~slicerplug.result.ranking.RankingWorkers`). Worker processes are started with ``spawn``, which re-imports the caller's
         ``__main__``: a script asking for more must guard its entry with ``if __name__ == "__main__"``. The
         ``slicerplug`` command uses :func:`default_jobs` (its entry point is guarded)
     """
