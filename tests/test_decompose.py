@@ -36,6 +36,28 @@ def test_voxelize_box_volume_and_rotation():
     assert occ.sum() * 0.25**3 == pytest.approx(1000.0, rel=0.01)
 
 
+def test_voxelize_agrees_with_an_independent_point_in_mesh_test():
+    """Every voxel centre of a non-convex mesh (a torus with a box through it, randomly turned and moved)
+    is inside exactly when the test oracle's own ray parity says so."""
+    import trimesh
+
+    from slicerplug.testing.containment import points_inside
+
+    m = trimesh.boolean.union([trimesh.creation.torus(12.0, 4.0), trimesh.creation.box((6.0, 30.0, 6.0))],
+                              engine="manifold")
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        t = trimesh.transformations.random_rotation_matrix(rng.random(3))
+        t[:3, 3] = rng.uniform(-50.0, 50.0, 3)
+        mm = m.copy()
+        mm.apply_transform(t)
+        occ, origin = voxelize_mesh(mm.vertices, mm.faces, 0.7)
+        idx = np.indices(occ.shape).reshape(3, -1).T
+        inside = points_inside(mm.vertices, mm.faces, origin + 0.7 * idx)
+        assert occ.sum() > 1000
+        assert np.array_equal(occ.ravel(), inside)
+
+
 def test_rasterize_polygon_with_hole_area():
     p = shapely.Point(0, 0).buffer(10, 64).difference(shapely.Point(3, 0).buffer(3, 64))
     occ, _ = rasterize_polygon(p, 0.1)
