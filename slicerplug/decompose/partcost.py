@@ -85,7 +85,7 @@ def support_cells(grid: BaseGrid, masks: np.ndarray, ups: np.ndarray, *, reach: 
             owner = cb.reshape(-1)[pos]
             inside = np.zeros((e - s, cb.size), dtype=bool)
             inside[:, pos] = sub[s:e][:, owner]  # (c, H, W[, D]) along +ups[j], gathered on occupied cells only
-            out[rows[s:e], j] = slope_deficit_batch(inside.reshape((e - s,) + cb.shape), reach)[0]
+            out[rows[s:e], j] = slope_deficit_batch(inside.reshape((e - s,) + cb.shape), reach, projected=False)[0]
             s = e
     return out
 

@@ -141,7 +141,8 @@ def _scan(dg: DirectionGrid, h: np.ndarray, offsets: np.ndarray, crit, reach, mi
     cs = cs[tuple(occupied_box(cs >= 0))]
     occ = cs >= 0
     idx = np.maximum(cs, 0)
-    measure = strict_deficit_batch if crit is CutCriterion.STRICT else (lambda a: slope_deficit_batch(a, reach))
+    measure = strict_deficit_batch if crit is CutCriterion.STRICT else \
+        (lambda a: slope_deficit_batch(a, reach, projected=False))
     best = []
     for half in ((~above if within is None else within & ~above), above):  # below (part 0), above (part 1)
         cells = half[:, idx] & occ  # (c, H, ...) rows along +up

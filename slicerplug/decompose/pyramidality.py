@@ -57,16 +57,23 @@ def occupied_box(a: np.ndarray) -> list[slice]:
     return sl
 
 
-def projection_batch(inside: np.ndarray):
-    """Gap-filled cells, lowest row h0 : (q,) and projected region : (q,) of a batch (eq. 4)."""
+def gap_filled(inside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gap-filled cells (a copy) and lowest row h0 : (q,) of a batch (q, H, ...) — eq. 4's raster grace."""
     inside = inside.copy()
     q, H = inside.shape[:2]
     if H > 2:  # one-cell gaps inside a column are raster noise
         inside[:, 1:-1] |= inside[:, :-2] & inside[:, 2:]
+    any_row = inside.reshape(q, H, -1).any(axis=2)  # (q, H)
+    h0 = np.where(any_row.any(axis=1), any_row.argmax(axis=1), H)  # lowest occupied row of each part
+    return inside, h0
+
+
+def projection_batch(inside: np.ndarray):
+    """Gap-filled cells, lowest row h0 : (q,) and projected region : (q,) of a batch (eq. 4)."""
+    inside, h0 = gap_filled(inside)
+    q, H = inside.shape[:2]
     flat = inside.reshape(q, H, -1)
     col_any = flat.any(axis=1)  # (q, C)
-    any_row = flat.any(axis=2)  # (q, H)
-    h0 = np.where(any_row.any(axis=1), any_row.argmax(axis=1), H)  # lowest occupied row of each part
     # projected region from the base plane (with the one-row grace) to each column's top cell
     bot = flat.argmax(axis=1)
     top = H - 1 - flat[:, ::-1].argmax(axis=1)

@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from ..geometry.grid import DirectionGrid
-from .pyramidality import mask_cells, occupied_box, projection_batch
+from .pyramidality import gap_filled, mask_cells, occupied_box, projection_batch
 
 __all__ = ["candidate_slope_pym", "reach_cells", "slope_deficit_batch", "slope_measures"]
 
@@ -64,13 +64,19 @@ def _shift_or(a: np.ndarray, offsets) -> np.ndarray:
     return out
 
 
-def slope_deficit_batch(inside: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+def slope_deficit_batch(inside: np.ndarray, reach: float, *, projected: bool = True
+                        ) -> tuple[np.ndarray, np.ndarray | None]:
     """Slope deficit and projected region of a batch of parts on one rotated raster.
 
     inside : (q, H, W[, D]) bool — cells of each part (axis 1 = up, row 0 at the bottom)
-    Returns deficit : (q,) int support cells and proj : (q,) int projected-region cells (eq. 4).
+    projected : also the projected region (two arg-max passes over the batch); callers that need the
+        support only (part costs, cut scans) pass False and get None for it
+    Returns deficit : (q,) int support cells and proj : (q,) int projected-region cells (eq. 4) or None.
     """
-    inside, h0, proj = projection_batch(inside)
+    if projected:
+        inside, h0, proj = projection_batch(inside)
+    else:
+        (inside, h0), proj = gap_filled(inside), None
     q, H = inside.shape[:2]
     if H < 2:
         return np.zeros(q, dtype=np.int64), proj
