@@ -39,9 +39,10 @@ class Options:
     jobs : processes that cut and cost the alternatives side by side (3D ranking); 1 (the library's
         default): in-process. With 2 or more they start before the engine on an 80 mm-class model, and the
         first costs the whole model's best orientation while the engine runs
-        (:class:`~slicerplug.result.ranking.RankingWorkers`). Worker processes are started with ``spawn``, which re-imports the caller's
-        ``__main__``: a script asking for more must guard its entry with ``if __name__ == "__main__"``. The
-        ``slicerplug`` command uses :func:`default_jobs` (its entry point is guarded)
+        (:class:`~slicerplug.result.ranking.RankingWorkers`). Worker processes are started with ``spawn``,
+        which re-imports the caller's ``__main__``: a script asking for more must guard its entry with
+        ``if __name__ == "__main__"``. The ``slicerplug`` command uses :func:`default_jobs` (its entry point
+        is guarded)
     """
 
     params: Params = field(default_factory=Params)
@@ -178,9 +179,9 @@ def slope_params(params: Params, dimension: int, *, profile=None, strict_pyramid
         return replace(params, slope_deg=None)
     if dimension != 3 or params.slope_deg is not None:
         return params
-    from costmodel.profiles import PrinterProfile, load_profile
+    from costmodel.profiles import load_profile
 
-    prof = profile if isinstance(profile, PrinterProfile) else load_profile(profile)
+    prof = load_profile(profile)  # a PrinterProfile passes through
     return replace(params, slope_deg=float(prof.effective_threshold_deg))
 
 

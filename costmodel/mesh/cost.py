@@ -97,7 +97,7 @@ class Comparison:
 
 
 def _as_profile(profile) -> PrinterProfile:
-    return profile if isinstance(profile, PrinterProfile) else load_profile(profile)
+    return load_profile(profile)  # a PrinterProfile passes through unchanged
 
 
 def _mesh_arrays(mesh):

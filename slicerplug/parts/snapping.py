@@ -89,7 +89,7 @@ class FaceSnapper:
         idx, d = par[near], d[near]
         a = self._areas[idx]
         key = np.round(d / 0.01).astype(np.int64)  # face planes 0.01 mm apart are one plane
-        uk, inv = np.unique(key, return_inverse=True)
+        _, inv = np.unique(key, return_inverse=True)
         area = np.bincount(inv, weights=a)
         level = np.bincount(inv, weights=a * d) / area
         good = np.flatnonzero(area >= self._min_area)

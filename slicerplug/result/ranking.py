@@ -86,9 +86,9 @@ def rank_alternatives(alternatives, whole_mesh, profile=None, *, rank: str = "fe
 
 def _cost_impl(alternatives, whole_mesh, profile) -> list[RankedAlternative]:
     import costmodel
-    from costmodel.profiles import PrinterProfile, load_profile
+    from costmodel.profiles import load_profile
 
-    prof = profile if isinstance(profile, PrinterProfile) else load_profile(profile)
+    prof = load_profile(profile)  # a PrinterProfile passes through
     whole = costmodel.estimate(whole_mesh, prof)  # its best orientation, searched once
     costs = [None if len(alt["parts"]) == 1 else _part_costs(alt["parts"], prof) for alt in alternatives]
     return _ranked(alternatives, costs, whole)
@@ -156,7 +156,7 @@ def _surplus_cuts(order: list[int], alts: list[Alternative], *, keep: int) -> se
 
 
 def rank_result(result: Result, whole_mesh, *, profile=None, rank: str = "fewest_parts",
-                keep_cuts: int = 2, jobs: int = 1, workers: "RankingWorkers | None" = None,
+                keep_cuts: int = 2, jobs: int = 1, workers: RankingWorkers | None = None,
                 progress=None) -> Result:
     """Cost every alternative of a 3D :class:`Result` and order them best first, in memory.
 
@@ -174,10 +174,10 @@ def rank_result(result: Result, whole_mesh, *, profile=None, rank: str = "fewest
     workers : :class:`RankingWorkers` started before the engine (the whole's orientation already searched
         beside it); their processes then cut and cost the alternatives, and ``jobs`` is not used
     """
-    from costmodel.profiles import PrinterProfile, load_profile
+    from costmodel.profiles import load_profile
 
     order = RankBy.parse(rank, what="rank")
-    prof = profile if isinstance(profile, PrinterProfile) else load_profile(profile)
+    prof = load_profile(profile)  # a PrinterProfile passes through
     whole, costs = _cut_and_cost_all(result, whole_mesh, prof, jobs=jobs, workers=workers, progress=progress)
     costable = [i for i, c in enumerate(costs) if c is not False]
     alts = [{"pd_score": result.alternatives[i].pd_score} for i in costable]
@@ -267,10 +267,10 @@ class RankingWorkers:
             self.pool.submit(_warm)
 
     @classmethod
-    def start(cls, whole_mesh, profile=None, *, jobs: int) -> "RankingWorkers | None":
-        from costmodel.profiles import PrinterProfile, load_profile
+    def start(cls, whole_mesh, profile=None, *, jobs: int) -> RankingWorkers | None:
+        from costmodel.profiles import load_profile
 
-        prof = profile if isinstance(profile, PrinterProfile) else load_profile(profile)
+        prof = load_profile(profile)  # a PrinterProfile passes through
         if jobs < 2 or _whole_voxels(whole_mesh, prof) * 8 < EARLY_MIN_VOXELS:
             return None
         return cls(whole_mesh, prof, jobs=jobs)

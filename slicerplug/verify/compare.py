@@ -143,7 +143,7 @@ def verify_summary(summary: str | os.PathLike, *, slicer: str = "auto", slicer_p
         raise ValueError(f"timeout_s must be > 0, got {timeout_s}")
     if not min_support_mm3 >= 0:
         raise ValueError(f"min_support_mm3 must be >= 0, got {min_support_mm3}")
-    prof = profile if isinstance(profile, PrinterProfile) else load_profile(profile)
+    prof = load_profile(profile)  # a PrinterProfile passes through
     tool = find_slicer(slicer, path=slicer_path)
     summary_path, doc = _load_summary(Path(summary))
     return _verify_impl(summary_path, doc, tool, prof, jobs=int(jobs), keep_gcode=keep_gcode,
