@@ -265,3 +265,16 @@ def test_both_support_sweeps_count_the_same_cells():
                 assert np.array_equal(whole[0], rows[0]) and np.array_equal(whole[1], rows[1])
                 counted += int(whole[0].sum())
     assert counted > 0  # random parts overhang: the comparison is not between two zeros
+
+
+def test_support_only_is_the_same_deficit():
+    """``projected=False`` (part costs, cut scans) skips the projected region, not any support cell."""
+    from slicerplug.decompose import slope as sl
+
+    rng = np.random.default_rng(9)
+    for shape in [(4, 15, 12, 10), (3, 30, 20)]:
+        a = rng.random(shape) < 0.4
+        full, proj = sl.slope_deficit_batch(a, 1.0)
+        only, none = sl.slope_deficit_batch(a, 1.0, projected=False)
+        assert none is None and proj is not None
+        assert np.array_equal(full, only) and full.sum() > 0
