@@ -27,7 +27,7 @@ class Part:
     """One part: its samples, print direction and scores (size in input units: area / volume)."""
 
     index: int
-    mask: np.ndarray  # (n,) bool
+    mask: np.ndarray  # (n,) bool: the samples measured (a plane solution's piece: those on its side)
     up: np.ndarray  # (d,)
     pyramidality: float
     size: float
@@ -163,7 +163,7 @@ def _plane_solution(grid, sides: np.ndarray, ups: np.ndarray, plane_of, *, whole
     L = int(labels.max()) + 1
     S = int(sides.max()) + 1
     side_of = np.bincount(labels * S + sides, minlength=L * S).reshape(L, S).argmax(axis=1)  # (L,) a piece's side
-    # (a piece lies on one side but for a voxel island joined to its nearest piece across a plane)
+    labels = _home_strays(grid, labels, sides, side_of)
     parts = [_best_part(grid, i, labels == i, [ups[side_of[i]]], cell_vol=cell_vol, grids=grids, reach=None)
              for i in range(L)]
     waste = sum(p.waste for p in parts) / cell_vol
@@ -179,6 +179,32 @@ def _plane_solution(grid, sides: np.ndarray, ups: np.ndarray, plane_of, *, whole
                                     points=near - np.outer(near @ cut.normal - cut.offset, cut.normal)))
     return Solution(part_count=L, parts=parts, labels=labels, saving=float(saving), pd_score=float(saving / L),
                     k=None, threshold=None, status="optimal", planes=planes, source=source)
+
+
+def _home_strays(grid, labels: np.ndarray, sides: np.ndarray, side_of: np.ndarray) -> np.ndarray:
+    """``labels`` (n,) int with every sample on a piece of its own side: the samples of a voxel island
+    that :func:`.pieces.split_components` joined to a piece across a plane (a sliver too small to be a
+    part, such as the tip of a bump poking a row past the plane) go to the nearest piece of their side.
+
+    Left across the plane, the sliver is printed with the other side: the exact cut leaves the tip a
+    separate solid in that part's file, below its cut face, and the part stands on the tip with its cut
+    face in the air (cheburashka's best cut: 3 voxels of deficit on the sides, 2319 on the parts, a 1 %
+    saving in the cost model where the plane saves 94 %). On its own side the tip lies on the plane and
+    stands on the bed beside its part. sides : (n,) int; side_of : (L,) int, the side of each piece."""
+    stray = sides != side_of[labels]
+    if not stray.any():
+        return labels
+    from scipy.spatial import cKDTree
+
+    labels = labels.copy()
+    for s in np.unique(sides[stray]):
+        home = np.flatnonzero(~stray & (sides == s))
+        if len(home) == 0:
+            continue
+        lost = np.flatnonzero(stray & (sides == s))
+        _, j = cKDTree(grid.samples[home]).query(grid.samples[lost], k=1)
+        labels[lost] = labels[home[j]]
+    return labels
 
 
 def _merge_small_parts(labels: np.ndarray, grid: BaseGrid, *, min_fraction: float):
