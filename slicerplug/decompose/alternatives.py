@@ -33,6 +33,20 @@ def parts_support_cells(grid, grids, solution, reach: float) -> int:
     return int(total)
 
 
+def _per_direction_first(cuts: list[int], sols, promising) -> list[int]:
+    """``cuts`` (indices into ``sols``, best first) reordered: the best ``promising`` cut of each plane
+    direction (the normal of its first interface, up to sign), then the others, each group in the given
+    order. promising : (len(sols),) bool."""
+    firsts: dict[tuple, int] = {}
+    for i in (i for i in cuts if promising[i]):
+        planes = sols[i].planes
+        n = np.asarray(planes[0].normal, dtype=float) if planes else np.zeros(1)
+        n = n * (1.0 if n[np.argmax(np.abs(n))] >= 0 else -1.0)
+        firsts.setdefault(tuple(np.round(n, 3)), i)
+    head = [i for i in cuts if i in firsts.values()]
+    return head + [i for i in cuts if i not in head]
+
+
 def pareto_alternatives(decomp, *, max_covers: int = 3, max_cuts: int = 3, slope_deg: float | None = None) -> list:
     """The alternatives of ``decomp`` worth costing, in their input order.
 
@@ -40,7 +54,8 @@ def pareto_alternatives(decomp, *, max_covers: int = 3, max_cuts: int = 3, slope
     - the covers on the (part count, support) Pareto front, at most ``max_covers``, fewest parts first,
       one front each for the paper's covers, the slope-aware covers and the BSP covers (the voxel
       support is only a proxy of the real cost, so one kind must not push another out);
-    - the ``max_cuts`` planar cuts with the least support, judged apart from the covers: a cut is an
+    - the ``max_cuts`` planar cuts with the least support, the best of each plane direction with less
+      support than the whole first, judged apart from the covers: a cut is an
       exact plane on the voxels and its parts are exactly what gets printed, whereas a cover's exported
       parts can differ from its voxels where a ragged label boundary is cut by one plane, so the voxel
       support of a cover is the less reliable figure and must not push a cut out;
@@ -54,7 +69,9 @@ def pareto_alternatives(decomp, *, max_covers: int = 3, max_cuts: int = 3, slope
     order = sorted(range(len(sols)), key=lambda i: (sols[i].part_count, sup[i], i))
     whole = [i for i in order if sols[i].part_count == 1][:1]
     cuts = [i for i in order if sols[i].source == "planar_cut" and i not in whole]
-    cuts = sorted(cuts, key=lambda i: (sup[i], i))[:max_cuts]
+    # another direction first where it needs less support than the whole
+    cuts = _per_direction_first(sorted(cuts, key=lambda i: (sup[i], i)), sols,
+                                sup < (sup[whole[0]] if whole else np.inf))[:max_cuts]
     beat = min([sup[i] for i in cuts + whole] or [np.inf])
     pairs = sorted((i for i in order if sols[i].source == "cut_pair" and sup[i] < beat), key=lambda i: (sup[i], i))
     cuts += pairs[:max_cuts]

@@ -59,7 +59,8 @@ class PlanarCut:
 def best_planar_cuts(grid: BaseGrid, *, criterion: str = "slope", top: int = 2, reach: float | None = None,
                      normals: np.ndarray | None = None, grids=None, min_fraction: float = 0.02,
                      within: np.ndarray | None = None) -> list[PlanarCut]:
-    """The ``top`` cuts with the least deficit by ``criterion``, best first, on distinct planes.
+    """The ``top`` cuts with the least deficit by ``criterion``, best first, on distinct planes: the best of
+    each scanned direction, then the next best (a plane of a direction already kept lies 2 pitches from it).
 
     normals : (q, d) plane normals to scan (default: the axes of the input frame)
     reach : printable slope step per layer in cells (:func:`.slope.reach_cells`); needed for ``slope``
@@ -113,11 +114,18 @@ def _best_impl(grid, crit, top, reach, normals, grids, min_fraction, within) -> 
         refined += [(d2, q, o2, u2) for d2, o2, u2 in _scan(dgs[q], h, fine, crit, reach, min_fraction, within)]
     scored = sorted(scored + refined, key=lambda t: (t[0], t[1], t[2]))
     kept: list[tuple[int, int, float, np.ndarray]] = []
-    for d, q, off, ups in scored:  # distinct planes: another direction, or 2 pitches away
-        if all(q != kq or abs(off - koff) > 2.0 * p for _, kq, koff, _ in kept):
-            kept.append((d, q, off, ups))
+    # the best cut of each direction first (the deficit only approximates the support, so a second direction
+    # is worth more to the cost model than a third height on the first), then distinct planes: another
+    # direction, or 2 pitches away
+    firsts = {}
+    for t in scored:
+        firsts.setdefault(t[1], t)
+    for d, q, off, ups in [*sorted(firsts.values(), key=lambda t: (t[0], t[1], t[2])), *scored]:
         if len(kept) == top:
             break
+        if all(q != kq or abs(off - koff) > 2.0 * p for _, kq, koff, _ in kept):
+            kept.append((d, q, off, ups))
+    kept.sort(key=lambda t: (t[0], t[1], t[2]))
     return [PlanarCut(normal=dgs[q].up, offset=float(off),
                       above=((x @ dgs[q].up) > off) & (True if within is None else within), ups=ups, deficit=int(d),
                       within=within, criterion=crit.value)
@@ -144,13 +152,16 @@ def _scan(dg: DirectionGrid, h: np.ndarray, offsets: np.ndarray, crit, reach, mi
     measure = strict_deficit_batch if crit is CutCriterion.STRICT else \
         (lambda a: slope_deficit_batch(a, reach, projected=False))
     best = []
-    for half in ((~above if within is None else within & ~above), above):  # below (part 0), above (part 1)
+    halves = ((~above if within is None else within & ~above), above)  # below (part 0), above (part 1)
+    for half, face_down in zip(halves, (-1.0, 1.0)):
         cells = half[:, idx] & occ  # (c, H, ...) rows along +up
         if cells.any():  # crop to the batch's cells: empty rows and columns add nothing, deficits are shift-free
             cells = cells[(slice(None), *occupied_box(cells.any(axis=0)))]
         d_up, _ = measure(cells)
         d_dn, _ = measure(cells[:, ::-1])
-        best.append((np.minimum(d_up, d_dn), np.where(d_up <= d_dn, 1.0, -1.0)))
+        # ties: the half stands on its cut face (flat, all on the bed), not on its far side
+        sign = np.where(d_up < d_dn, 1.0, np.where(d_dn < d_up, -1.0, face_down))
+        best.append((np.minimum(d_up, d_dn), sign))
     total = best[0][0] + best[1][0]
     u = dg.up
     return [(int(total[i]), float(offsets[i]), np.stack([best[0][1][i] * u, best[1][1][i] * u]))
@@ -197,7 +208,8 @@ def best_cut_pairs(grid: BaseGrid, first: list[PlanarCut], *, reach: float, top:
     grids = grids if grids is not None else DirectionGrids(grid)
     pairs: list[CutPair] = []
     for cut in first:
-        for side, keep in ((cut.below, cut.above), (cut.above, cut.below)):  # cut ``side`` again
+        # cut ``side`` again; ``keep`` is left whole, on the first cut's face when that is a tie (up ``face_down``)
+        for side, keep, face_down in ((cut.below, cut.above, cut.normal), (cut.above, cut.below, -cut.normal)):
             n_side = int(side.sum())
             if n_side < 2 * min_fraction * grid.n:
                 continue
@@ -207,7 +219,7 @@ def best_cut_pairs(grid: BaseGrid, first: list[PlanarCut], *, reach: float, top:
                 continue
             sec = seconds[0]
             kept = support_cells(grid, keep[None], signed, reach=reach, grids=grids)[0]  # the half left whole
-            j = int(np.argmin(kept))
+            j = min(range(len(signed)), key=lambda i: (kept[i], float(signed[i] @ face_down) < 0.9999, i))
             total = int(kept[j]) + sec.deficit
             if total >= cut.deficit:
                 continue
