@@ -60,6 +60,9 @@ class Alternative:
         ranked (:mod:`slicerplug.result.ranking`), else the deficit saving
     labels : (nx, ny, nz) int16 part index per voxel, -1 outside (3D; stored in labels.npz)
     cost : the cost model's comparison (whole vs parts), once ranked
+    flipped : ids of the parts the ranking turned over (a planar cut's side that the cost model prints
+        better along ``-up`` than the engine's ``up``; ``up`` is then the new one, ``pyramidality`` and
+        ``waste`` are still the engine's, along the old one)
     """
 
     part_count: int
@@ -75,6 +78,7 @@ class Alternative:
     cost: dict | None = None
     saving_per_part: float | None = None
     export: dict | None = None
+    flipped: list[int] = field(default_factory=list)
 
     def __post_init__(self):
         if self.estimated_saving is None:
@@ -95,6 +99,8 @@ class Alternative:
             d["saving_per_part"] = self.saving_per_part
         if self.export is not None:
             d["export"] = self.export
+        if self.flipped:
+            d["flipped"] = list(self.flipped)
         return d
 
     @classmethod
@@ -104,7 +110,7 @@ class Alternative:
                    status=str(d.get("status", "")), source=str(d.get("source", "cover")),
                    parts=[Part.from_dict(p) for p in d["parts"]], labels=labels,
                    estimated_saving=d.get("estimated_saving"), cost=d.get("cost"), saving_per_part=d.get("saving_per_part"),
-                   export=d.get("export"))
+                   export=d.get("export"), flipped=list(d.get("flipped", [])))
 
 
 @dataclass

@@ -101,6 +101,34 @@ def _part_costs(parts, prof) -> list:
     return [costmodel.estimate(p, prof, up=(0.0, 0.0, 1.0)) for p in parts]
 
 
+# Sources whose parts are the sides of exact planes: each side can print along +normal or -normal
+TWO_SIDED = frozenset({"planar_cut", "cut_pair"})
+
+
+def _two_sided_costs(parts, prof) -> tuple[list, list[int]]:
+    """Each part (in its print frame, +z up) costed as placed and upside down, the one with less support
+    (to 0.1 mm³; then less time) kept. Returns ``(costs, flipped)``: PrintCost per part, and the positions
+    of the parts that print better upside down.
+
+    A planar cut's side prints along one of the plane's two normals; the engine picks the one with the
+    smaller voxel deficit (standing on the cut face on ties), but a part a few voxels tall (a 2 mm plate
+    cut through its thickness) or with sub-voxel overhangs ties or inverts on the voxels where the cost
+    model's 0.25 mm raster does not: there the cost model decides."""
+    import costmodel
+
+    costs, flipped = [], []
+    for i, p in enumerate(parts):
+        as_cut = costmodel.estimate(p, prof, up=(0.0, 0.0, 1.0))
+        upside_down = costmodel.estimate(p, prof, up=(0.0, 0.0, -1.0))
+        key = lambda c: (round(c.support_volume_mm3, 1), c.time_s)  # noqa: E731
+        if key(upside_down) < key(as_cut):
+            costs.append(upside_down)
+            flipped.append(i)
+        else:
+            costs.append(as_cut)
+    return costs, flipped
+
+
 def _ranked(alternatives, costs, whole) -> list[RankedAlternative]:
     """:class:`RankedAlternative` per alternative from its parts' costs (``costs[i]``: list of PrintCost,
     or None for a one-part alternative: the model printed whole in its best orientation, ``whole``)."""
@@ -149,6 +177,15 @@ def _solid(part, whole) -> bool:
         float(np.min(np.ptp(part.vertices, axis=0))) > 1e-6 * size
 
 
+def _turn_over(alt: Alternative, flipped: list[int]) -> None:
+    """Parts at positions ``flipped`` of ``alt`` print along ``-up`` (their voxel measures, taken along the
+    old up, stay as they were; ``alt.flipped`` names them)."""
+    for i in flipped:
+        part = alt.parts[i]
+        part.up = [0.0 - float(v) for v in part.up]  # 0.0 - v: no negative zeros
+    alt.flipped = [alt.parts[i].id for i in flipped]
+
+
 def _surplus_cuts(order: list[int], alts: list[Alternative], *, keep: int) -> set[int]:
     """Indices of planar-cut alternatives ranked below the ``keep`` best planar cuts (``order``: best first)."""
     cuts = [i for i in order if alts[i].source == "planar_cut"]
@@ -179,6 +216,10 @@ def rank_result(result: Result, whole_mesh, *, profile=None, rank: str = "fewest
     order = RankBy.parse(rank, what="rank")
     prof = load_profile(profile)  # a PrinterProfile passes through
     whole, costs = _cut_and_cost_all(result, whole_mesh, prof, jobs=jobs, workers=workers, progress=progress)
+    for alt, c in zip(result.alternatives, costs):
+        if c:  # parts that print better upside down (TWO_SIDED sources) turn over
+            _turn_over(alt, c[1])
+    costs = [c[0] if c else c for c in costs]
     costable = [i for i, c in enumerate(costs) if c is not False]
     alts = [{"pd_score": result.alternatives[i].pd_score} for i in costable]
     ranked = sort_ranked(_ranked(alts, [costs[i] for i in costable], whole), order,
@@ -299,7 +340,7 @@ def _cut_and_cost_all(result: Result, whole_mesh, prof, *, jobs: int, workers: R
     """The whole's best-orientation cost, and per alternative: its parts' costs (list of PrintCost), None
     for a one-part alternative (the whole itself), or False when its cut leaves a part that is no solid."""
     v, f = np.asarray(whole_mesh.vertices), np.asarray(whole_mesh.faces)
-    tasks = [None if a.part_count == 1 else (a.labels, result.origin, result.pitch, a.ups)
+    tasks = [None if a.part_count == 1 else (a.labels, result.origin, result.pitch, a.ups, a.source in TWO_SIDED)
              for a in result.alternatives]
     todo = [i for i, t in enumerate(tasks) if t is not None]
     costs: list = [None] * len(tasks)
@@ -348,9 +389,10 @@ def _whole_cost(vertices, faces, prof):
     return costmodel.estimate(trimesh.Trimesh(vertices, faces, process=False), prof)
 
 
-def _cut_and_cost(vertices, faces, labels, origin, pitch, ups, prof):
-    """One alternative cut exactly (no connectors, nothing written) and its parts costed as they print;
-    False when a part is empty or flat (no real alternative)."""
+def _cut_and_cost(vertices, faces, labels, origin, pitch, ups, two_sided, prof):
+    """One alternative cut exactly (no connectors, nothing written) and its parts costed as they print:
+    ``(costs, flipped)`` (:func:`_two_sided_costs` when ``two_sided``, else nothing flipped); False when a
+    part is empty or flat (no real alternative)."""
     import trimesh
 
     from ..parts.export import export_all
@@ -361,7 +403,10 @@ def _cut_and_cost(vertices, faces, labels, origin, pitch, ups, prof):
     parts = [by_index[i] for i in sorted(by_index)]
     if not parts or not all(_solid(x, whole) for x in parts):
         return False
-    return _part_costs(parts, prof)
+    if two_sided:
+        costs, flipped = _two_sided_costs(parts, prof)
+        return costs, [sorted(by_index)[i] for i in flipped]
+    return _part_costs(parts, prof), []
 
 
 def pareto_front(ranked: list[RankedAlternative]) -> list[RankedAlternative]:
