@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from costmodel.mesh import material, support
+from costmodel.mesh import layerops, material, support
 
 
 def _reference_dilate(mask: np.ndarray, radius_px: float) -> np.ndarray:
-    """The original ``_dilate_layers``: three rectangles, each a pair of scipy running maxima on uint8."""
+    """The original ``dilate_layers``: three rectangles, each a pair of scipy running maxima on uint8."""
     if radius_px < 0.5:
         return mask.copy()
     r = int(np.floor(radius_px))
@@ -84,30 +84,30 @@ def _random_masks(seed: int, count: int):
                                        9.2, 12.5, 20.0, 45.0])
 def test_fast_dilation_equals_scipy_reference(radius_px):
     for _rng, mask in _random_masks(int(radius_px * 100), 25):
-        got = support._dilate_layers(mask, radius_px)
+        got = layerops.dilate_layers(mask, radius_px)
         ref = _reference_dilate(mask, radius_px)
         assert got.dtype == ref.dtype and got.shape == ref.shape
         assert np.array_equal(got, ref)
-        assert np.array_equal(support._dilate_layers(~mask, radius_px), _reference_dilate(~mask, radius_px))
+        assert np.array_equal(layerops.dilate_layers(~mask, radius_px), _reference_dilate(~mask, radius_px))
 
 
 def test_fast_dilation_many_layer_groups(monkeypatch):
     """Layers are processed in groups sized by _BLOCK_VOXELS: group edges must not leak."""
-    monkeypatch.setattr(support, "_BLOCK_VOXELS", 700)
+    monkeypatch.setattr(layerops, "_BLOCK_VOXELS", 700)
     for _rng, mask in _random_masks(7, 30):
         for radius_px in (1.2, 2.4, 6.1):
-            assert np.array_equal(support._dilate_layers(mask, radius_px), _reference_dilate(mask, radius_px))
+            assert np.array_equal(layerops.dilate_layers(mask, radius_px), _reference_dilate(mask, radius_px))
 
 
 def test_components_equal_ndimage_label():
     for rng, mask in _random_masks(11, 120):
         for diagonal in (False, True):
-            assert np.array_equal(support.islands_per_layer(mask, diagonal=diagonal),
+            assert np.array_equal(layerops.islands_per_layer(mask, diagonal=diagonal),
                                   _reference_islands(mask, diagonal))
             structure = np.zeros((3, 3, 3), dtype=bool)
             structure[1] = ndimage.generate_binary_structure(2, 2 if diagonal else 1)
             labels, n = ndimage.label(mask, structure=structure)
-            start, length, layer, label, n_runs = support.plane_components(mask, diagonal=diagonal)
+            start, length, layer, label, n_runs = layerops.plane_components(mask, diagonal=diagonal)
             assert n_runs == n
             assert np.array_equal(np.sort(np.bincount(labels.ravel())[1:]),
                                   np.sort(np.bincount(label, weights=length, minlength=n).astype(np.int64)))
@@ -176,7 +176,7 @@ def test_segments_any_equals_reduceat():
 
 def test_layer_counts_and_windows():
     for rng, mask in _random_masks(23, 60):
-        assert np.array_equal(support.layer_counts(mask), mask.sum(axis=(1, 2)))
+        assert np.array_equal(layerops.layer_counts(mask), mask.sum(axis=(1, 2)))
         lo = int(rng.integers(-4, 4))
         hi = lo + int(rng.integers(-1, 4))
         n_out = int(rng.integers(0, mask.shape[0] + 1))

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from costmodel.mesh.slicer import LayerRaster
-from costmodel.mesh.support import (SupportResult, _dilate_layers, flow_spacing_mm, islands_per_layer, layer_counts,
-                                    plane_components)
+from costmodel.mesh.layerops import dilate_layers, islands_per_layer, layer_counts, plane_components
+from costmodel.mesh.support import SupportResult, flow_spacing_mm
 
 INFILL_FACTOR = 1.0  # sparse infill plastic per (area x h x density); calibrated structure, see RESULTS.md
 TRAVEL_PER_ISLAND_MM = 10.0  # mean travel to reach an island on a layer
@@ -105,7 +105,7 @@ def _solid_mask(occ: np.ndarray, n_top: int, n_bottom: int, small_area_px: float
     top[:-1] &= ~occ[1:]
     islands = islands_per_layer(occ, diagonal=False)
     if small_area_px > 0:
-        interior = occ & ~_dilate_layers(~occ, band_px) if band_px >= 0.5 else occ
+        interior = occ & ~dilate_layers(~occ, band_px) if band_px >= 0.5 else occ
         start, length, _layer, label, n = plane_components(interior, diagonal=False)
         small = (np.bincount(label, weights=length, minlength=n) < small_area_px)[label]
         start, length = start[small], length[small]  # paint the runs of the small regions

@@ -27,7 +27,7 @@ class Part:
     """One part: its samples, print direction and scores (size in input units: area / volume)."""
 
     index: int
-    mask: np.ndarray  # (n,) bool: the samples measured (a plane solution's piece: those on its side)
+    mask: np.ndarray  # (n,) bool
     up: np.ndarray  # (d,)
     pyramidality: float
     size: float
