@@ -197,3 +197,46 @@ def test_build_plate_only_drops_columns_on_the_model():
     everywhere = estimate(m, prof, up=(0, 0, 1))
     plate = estimate(m, prof.replace(support_on_build_plate_only=True), up=(0, 0, 1))
     assert everywhere.support_volume_mm3 > 50 and plate.support_volume_mm3 == 0.0
+
+
+def test_an_island_too_narrow_for_the_lines_prints_its_outline():
+    """A 0.8 x 14 mm strip prints as its loop (~29.4 mm unshrunk: the mean of the pixel-edge and rim counts),
+    a 20 mm square as its lines (no excess); two islands in one layer add up; a strip narrower than a line
+    prints no loop, and the loop runs half a line inside the outline (2 pi half widths shorter)."""
+    px = 0.1
+    base = np.zeros((2, 260, 420), dtype=bool)
+    base[1, 10:18, 10:150] = True  # the strip, 8 x 140 px
+    base[1, 40:240, 200:400] = True  # the square, 200 x 200 px
+    lines_per_mm = np.array([0.5, 0.5])
+    excess = support_mod._loop_excess_mm(base, px, lines_per_mm, 0.0)
+    strip_outline = 0.5 * (2 * (8 + 140) + (2 * 140 + 2 * 8 - 4)) * px
+    assert excess[0] == 0.0
+    assert excess[1] == pytest.approx(strip_outline - 0.8 * 14.0 * 0.5, abs=1e-9)
+    shrunk = support_mod._loop_excess_mm(base, px, lines_per_mm, 2.0)[1]  # the loop 0.2 mm inside
+    assert shrunk == pytest.approx(strip_outline - 2 * math.pi * 0.2 - 0.8 * 14.0 * 0.5, abs=1e-9)
+    thin = np.zeros_like(base)
+    thin[1, 10:12, 10:150] = True  # 0.2 mm: narrower than a 0.4 mm line
+    assert support_mod._loop_excess_mm(thin, px, lines_per_mm, 2.0)[1] == 0.0
+    base[1, 10:18, 10:150] = False  # the square alone: filled by lines
+    assert support_mod._loop_excess_mm(base, px, lines_per_mm, 2.0)[1] == 0.0
+    # grown to the grid, the strip's loop (measured before the snap) against the fill of what it grew to
+    snapped = np.zeros_like(base)
+    snapped[1, 0:30, 0:160] = True  # 3 x 16 mm
+    strip = np.zeros_like(base)
+    strip[1, 10:18, 10:150] = True
+    got = support_mod._loop_excess_mm(snapped, px, lines_per_mm, 0.0, strip)[1]
+    assert got == pytest.approx(strip_outline - 3.0 * 16.0 * 0.5, abs=1e-9)
+
+
+def test_the_strip_under_a_groove_ceiling_is_a_loop_per_layer():
+    """A 20 mm cube with a 12 x 1 x 1 mm groove in one side at mid height: the contact margin grows the
+    groove's ceiling 1.5 mm into the air beside the face, and that strip, a column down to the bed, is too
+    narrow for the grid's lines. PrusaSlicer 2.5 (this profile, grid style) prints a loop round it on every
+    layer: 109.7 mm³ of support; counted as lines at the base density it was 17.8 mm³."""
+    cube = trimesh.creation.box(extents=[20.0, 20.0, 20.0])
+    cube.apply_translation([0.0, 0.0, 10.0])
+    groove = trimesh.creation.box(extents=[12.0, 2.0, 1.0])
+    groove.apply_translation([0.0, 10.0, 10.0])
+    part = trimesh.boolean.difference([cube, groove], engine="manifold")
+    sup = estimate(part, "prusa-mk4-pla", up=(0.0, 0.0, 1.0)).support_volume_mm3
+    assert 90.0 < sup < 130.0

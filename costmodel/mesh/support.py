@@ -15,6 +15,9 @@ Model (PrusaSlicer 2.5 semantics, "grid" style by default):
 5. **Grid**: base support is snapped to the support line grid (cell = support spacing + line spacing),
    the way PrusaSlicer's grid style rasterises support islands, then trimmed again by the clearance;
    the first support layer is printed at ``FIRST_LAYER_DENSITY``; a sheath adds one line around base islands.
+6. **Loops**: without a sheath, an island narrower than one grid cell (on average) is printed as its outline
+   loop instead of the pattern's lines (:func:`_loop_excess_mm`; the strips beside grooves and engraved
+   letters, which PrusaSlicer prints 5x denser than the pattern).
 
 Volumes are plastic volumes (mm^3): extruded line volume = length x layer height x line spacing
 (PrusaSlicer's ``Flow``), so a region of area A at density d costs ``A * h * d``.
@@ -25,13 +28,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from costmodel.mesh.layerops import boundary_length_mm, dilate_layers, islands_per_layer, layer_counts, run_components
+from costmodel.mesh.layerops import (boundary_length_mm, dilate_layers, islands_per_layer, layer_counts,
+                                     plane_components, run_components)
 from costmodel.mesh.slicer import LayerRaster
 
 CONTACT_MARGIN_MM = 1.5  # PrusaSlicer SUPPORT_MATERIAL_MARGIN: contacts grow this far into free space
 FIRST_LAYER_DENSITY = 0.9  # PrusaSlicer raft_first_layer_density, used for the first support layer too
 FIRST_LAYER_EXPANSION_MM = 3.0  # PrusaSlicer raft_first_layer_expansion, applied to the first support layer
 GRID_SNAP = True  # grid style: snap base support to the line grid
+LOOP_WIDTH_CELLS = 1.0  # islands narrower than this many grid cells (mean width) print as their loop
 GRID_MIN_COVERAGE = 0.0  # share of a grid cell that must be covered (0: any pixel, as PrusaSlicer grows to the grid)
 
 
@@ -39,7 +44,8 @@ GRID_MIN_COVERAGE = 0.0  # share of a grid cell that must be covered (0: any pix
 class SupportResult:
     """Support per layer.
 
-    ``base_area_mm2``, ``interface_area_mm2``, ``volume_mm3``, ``sheath_mm`` : (n_layers,) float.
+    ``base_area_mm2``, ``interface_area_mm2``, ``volume_mm3``, ``sheath_mm`` : (n_layers,) float
+    (``sheath_mm``: line length around base islands, the sheath's or the narrow islands' loops).
     ``footprint_mm2`` : support area on the bed (first layer). ``contact_area_mm2`` : model surface area
     resting on support (sum of contact regions).
     """
@@ -184,10 +190,12 @@ def _support_impl(r: LayerRaster, prof) -> SupportResult:
         bot_iface &= support
     iface = (top_iface | bot_iface) & support
     base = support & ~iface
+    unsnapped = None
     if grid and base.any():
         allowed = clear | iface
         allowed |= occ_b
         np.invert(allowed, out=allowed)  # not in the clearance, an interface or the model
+        unsnapped = base
         base = _snap_to_grid(base, allowed, r, prof, y0, x0)
     if FIRST_LAYER_EXPANSION_MM > 0 and n_box and support[0].any():
         grown0 = dilate_layers((base[0] | iface[0])[None], FIRST_LAYER_EXPANSION_MM / p)[0] & ~clear[0]
@@ -214,6 +222,12 @@ def _support_impl(r: LayerRaster, prof) -> SupportResult:
         base_density[0] = FIRST_LAYER_DENSITY
     iface_density = fs / (prof.support_interface_spacing_mm + fs)
     line_area = base_area * base_density + iface_area * iface_density  # area covered by lines
+    if not prof.support_with_sheath and n_box > 1:
+        # an island too narrow for the fill's lines is printed as its outline loop (below)
+        loop = np.zeros(n_layers)
+        loop[1:n_box] = _loop_excess_mm(base[1:], p, base_density[1:n_box] / fs[1:n_box], float(fs[1]) / 2.0 / p,
+                                        None if unsnapped is None else unsnapped[1:])
+        sheath = sheath + loop
     volume = h * (line_area + sheath * fs)
     # the thin contact layers that take up what the whole-layer gaps leave over
     volume += (extra_top_mm * per_layer(layer_counts(first_contact))
@@ -223,6 +237,131 @@ def _support_impl(r: LayerRaster, prof) -> SupportResult:
     islands = per_layer(islands_per_layer(base | iface, diagonal=True), np.float64)
     return SupportResult(base_area, iface_area, sheath, volume, float(base_area[0] + iface_area[0]),
                          float(contact.sum() * px_area), path, iface_path, iface_path * fs * h, islands)
+
+
+def _loop_excess_mm(base: np.ndarray, pixel_mm: float, lines_per_mm: np.ndarray, half_width_px: float,
+                    unsnapped: np.ndarray | None = None) -> np.ndarray:
+    """Per layer of ``base`` (L, ny, nx) bool, the line length (mm) that islands too narrow for the base
+    pattern add. PrusaSlicer (grid style, no sheath) fills an island with lines a grid cell
+    (``1 / lines_per_mm``: support spacing + line spacing) apart, joined along its boundary; an island whose
+    mean width (2 area / outline) is under :data:`LOOP_WIDTH_CELLS` cells holds at most one of those lines
+    and comes out as one loop, its outline offset inward by half a line width; an island narrower than a
+    line has none. So an island of ``base`` holding narrow islands prints ``max(area * lines_per_mm,
+    their loops)``; this returns the excess over the area term. lines_per_mm : (L,) line length per mm² of
+    base (density / line spacing); half_width_px : half the support line's spacing in pixels; unsnapped :
+    ``base`` before it was grown to whole grid cells (:func:`_snap_to_grid`), where the loops are measured
+    (default ``base``): the snap grows a small island to up to four cells, PrusaSlicer's does not, and the
+    loop of the grown island would count that twice.
+
+    Measured in PrusaSlicer 2.5: the strip beside a groove's ceiling (14 x 1.2 mm) prints a 28 mm loop per
+    layer, 5x the area term; on 216 placed meshes (``costmodel_vs_prusaslicer.py``, prusa-mk4-pla) the
+    median support error goes from -12.8 % to -7.8 % and the rank correlation from 0.984 to 0.987
+    (RESULTS.md, cost model section).
+
+    Islands are the 8-connected components; an island's outline is the mean of its pixel-edge and
+    boundary-pixel counts (as :func:`~costmodel.mesh.layerops.boundary_length_mm` measures a layer), its
+    loop that outline less ``2 pi`` half widths (an inward offset), and an island that nowhere holds a
+    line's width (a square of ``ceil(2 half_width_px)`` pixels, or for wider lines a disk) has none.
+    Everything is counted on the row runs (:func:`_run_outlines`), not on the pixels. Returns (L,) float."""
+    n_layers, ny, nx = base.shape
+    out = np.zeros(n_layers)
+    src = base if unsnapped is None else unsnapped
+    if not src.any():
+        return out
+    start, length, layer, label, n = plane_components(src, diagonal=True)
+    edges_run, rim_run, overlap_next = _run_outlines(start, start + length - 1, ny, nx)
+    k = int(np.ceil(2.0 * half_width_px - 1e-9))  # a line's width in pixels
+    if k <= 1:
+        wide = np.ones(n, dtype=bool)
+    elif k == 2:  # a 2 x 2 block: a run overlapping the next row's by 2 pixels
+        wide = np.bincount(label, weights=overlap_next >= 2, minlength=n) > 0
+    else:  # a disk of a line's width fits: something is left after an erosion by half a line
+        core = src & ~dilate_layers(~src, half_width_px)
+        comp = np.zeros(src.size, dtype=np.int32)
+        offset = np.arange(int(length.sum())) - np.repeat(np.cumsum(length) - length, length)
+        comp[np.repeat(start, length) + offset] = np.repeat(label, length).astype(np.int32)
+        wide = np.bincount(comp[core.reshape(-1)], minlength=n) > 0
+    outline_mm = 0.5 * (np.bincount(label, weights=edges_run, minlength=n)
+                        + np.bincount(label, weights=rim_run, minlength=n)) * pixel_mm
+    loop_mm = np.where(wide, np.maximum(outline_mm - 2.0 * np.pi * half_width_px * pixel_mm, 0.0), 0.0)
+    layer_of = np.zeros(n, dtype=np.int64)
+    layer_of[label] = layer
+    own_fill_mm = np.bincount(label, weights=length, minlength=n) * pixel_mm * pixel_mm * lines_per_mm[layer_of]
+    # narrow: a mean width 2 area / outline under LOOP_WIDTH_CELLS grid cells (1 / lines_per_mm)
+    narrow = wide & (outline_mm * LOOP_WIDTH_CELLS > 2.0 * own_fill_mm)
+    if not narrow.any():
+        return out
+    if unsnapped is None:  # each island is its own printed island
+        fill_mm, host, n_host, host_layer = own_fill_mm, np.arange(n), n, layer_of
+    else:  # the snapped island that holds each unsnapped one (the snap only grows)
+        b_start, b_length, b_layer, b_label, n_host = plane_components(base, diagonal=True)
+        first = np.full(n, src.size, dtype=np.int64)
+        np.minimum.at(first, label, start)
+        host = b_label[np.searchsorted(b_start, first, side="right") - 1]
+        host_layer = np.zeros(n_host, dtype=np.int64)
+        host_layer[b_label] = b_layer
+        fill_mm = np.bincount(b_label, weights=b_length, minlength=n_host) * pixel_mm * pixel_mm \
+            * lines_per_mm[host_layer]
+    loops = np.bincount(host[narrow], weights=loop_mm[narrow], minlength=n_host)
+    np.add.at(out, host_layer, np.where(loops > 0, np.maximum(loops - fill_mm, 0.0), 0.0))
+    return out
+
+
+def _run_outlines(start: np.ndarray, end: np.ndarray, ny: int, nx: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per row run (``start``, ``end`` : (R,) int64 flat indices of its first and last pixel, increasing, in a
+    (L, ny, nx) raster): its pixel edges facing outside the runs (the raster's border is outside) and its
+    boundary pixels (a 4-neighbour outside). A run has its two end edges; along y, each of its pixels not
+    covered by a run of the row above (below) has a top (bottom) edge; its end pixels are boundary pixels,
+    and so is an inner pixel unless covered both above and below. Runs of one row are disjoint, so coverage
+    is a sum of interval overlaps. Returns ``(edges, rim, overlap_next)``, each (R,) int64 (the last: the
+    longest overlap with a run of the next row)."""
+    row = start // nx  # layer * ny + y
+    x0 = start - row * nx
+    x1 = end - row * nx
+    length = x1 - x0 + 1
+    key = nx + 2
+    lo_key, hi_key = row * key + x1, row * key + x0  # sorted: runs in order, ends and starts alike
+
+    def neighbours(drow: int, valid: np.ndarray):
+        """For each run, the range [lo, hi) of runs in row ``row + drow`` overlapping it (4-adjacency)."""
+        lo = np.searchsorted(lo_key, (row + drow) * key + x0, side="left")
+        hi = np.searchsorted(hi_key, (row + drow) * key + x1, side="right")
+        return lo, np.where(valid, np.maximum(hi, lo), lo)
+
+    y = row % ny
+    nxt_lo, nxt_hi = neighbours(1, y != ny - 1)
+    prv_lo, prv_hi = neighbours(-1, y != 0)
+
+    def pairs(lo, hi):
+        cnt = hi - lo
+        i = np.repeat(np.arange(len(start)), cnt)
+        j = np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
+        return i, j
+
+    def overlap(a0, a1, b0, b1):
+        return np.maximum(np.minimum(a1, b1) - np.maximum(a0, b0) + 1, 0)
+
+    covered = np.zeros(len(start), dtype=np.int64)
+    overlap_next = np.zeros(len(start), dtype=np.int64)
+    for lo, hi in ((nxt_lo, nxt_hi), (prv_lo, prv_hi)):
+        i, j = pairs(lo, hi)
+        ov = overlap(x0[i], x1[i], x0[j], x1[j])
+        np.add.at(covered, i, ov)
+        if lo is nxt_lo:
+            np.maximum.at(overlap_next, i, ov)
+    edges = 2 + 2 * length - covered
+    # inner pixels covered above and below: overlaps of (above x below) run pairs within x0 + 1 .. x1 - 1
+    na, nb = prv_hi - prv_lo, nxt_hi - nxt_lo
+    combos = na * nb
+    i = np.repeat(np.arange(len(start)), combos)
+    k = np.arange(int(combos.sum())) - np.repeat(np.cumsum(combos) - combos, combos)
+    a = prv_lo[i] + k // np.maximum(nb[i], 1)
+    b = nxt_lo[i] + k % np.maximum(nb[i], 1)
+    inner = np.zeros(len(start), dtype=np.int64)
+    lo = np.maximum(np.maximum(x0[a], x0[b]), x0[i] + 1)
+    hi = np.minimum(np.minimum(x1[a], x1[b]), x1[i] - 1)
+    np.add.at(inner, i, np.maximum(hi - lo + 1, 0))
+    return edges, length - inner, overlap_next
 
 
 def _index_runs(idx: np.ndarray, line: int):
