@@ -208,7 +208,14 @@ def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, 
         from .decompose.alternatives import pareto_alternatives
 
         kept = pareto_alternatives(decomp)  # only these are worth cutting and costing
-        decomp = replace(decomp, alternatives=kept, best=kept[0])
+        from .result.costcuts import costed_cuts
+
+        progress.stage("axis cuts by the cost model")
+        t_cuts = time.perf_counter()
+        costed = costed_cuts(decomp, shape.mesh, profile)  # small models: cuts finer than the voxels see
+        decomp = replace(decomp, alternatives=kept + costed, best=kept[0],
+                         timing_s={**decomp.timing_s, "cost_cuts": round(time.perf_counter() - t_cuts, 4)},
+                         counts={**decomp.counts, "cost_cuts": len(costed)})
     polygons = ({ai: part_polygons(decomp, sol) for ai, sol in enumerate(decomp.alternatives)}
                 if shape.dimension == 2 else None)
     result = result_from_decomposition(decomp, params=params, polygons=polygons)
