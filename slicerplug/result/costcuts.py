@@ -57,12 +57,12 @@ def costed_cuts(decomp, mesh, profile=None) -> list:
     (input frame); profile : a PrinterProfile, a shipped name or a path (None: the default)."""
     from costmodel.profiles import load_profile
 
-    from .ranking import _whole_voxels
+    from .ranking import whole_voxels
 
     if decomp.grid.dim != 3:
         return []
     prof = load_profile(profile)  # a PrinterProfile passes through
-    if _whole_voxels(mesh, prof) > MAX_VOXELS:
+    if whole_voxels(mesh, prof) > MAX_VOXELS:
         return []
     return _costed_impl(decomp, mesh, prof)
 
@@ -162,6 +162,6 @@ def _side(solid, face_down: np.ndarray, prof) -> _Side:
     for up in (face_down, -face_down):
         c = costmodel.estimate(mesh, prof, up=up)
         options.append((round(c.support_volume_mm3, 1), c.time_s, up, c))
-    s, t, up, c = min(options, key=lambda o: (o[0], o[1]))
+    *_, up, c = min(options, key=lambda o: (o[0], o[1]))
     return _Side(solid=solid, up=np.asarray(up, dtype=float), support_mm3=float(c.support_volume_mm3),
                  time_s=float(c.time_s))

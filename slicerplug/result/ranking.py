@@ -257,7 +257,7 @@ PROCESS_MIN_VOXELS = 2e8
 EARLY_MIN_VOXELS = 5e7
 
 
-def _whole_voxels(whole_mesh, prof) -> float:
+def whole_voxels(whole_mesh, prof) -> float:
     """Cells of the cost model's raster of the whole (capped at its VOXEL_BUDGET, as the cost model is)."""
     from costmodel.mesh.cost import PIXEL_MM, VOXEL_BUDGET
 
@@ -269,7 +269,7 @@ def _worth_processes(whole_mesh, result: Result, jobs: int, prof) -> bool:
     if jobs < 2 or len(result.alternatives) < 2:
         return False
     rasters = 8 + sum(a.part_count for a in result.alternatives)
-    return _whole_voxels(whole_mesh, prof) * rasters >= PROCESS_MIN_VOXELS
+    return whole_voxels(whole_mesh, prof) * rasters >= PROCESS_MIN_VOXELS
 
 
 def _spawn_pool(jobs: int):
@@ -312,7 +312,7 @@ class RankingWorkers:
         from costmodel.profiles import load_profile
 
         prof = load_profile(profile)  # a PrinterProfile passes through
-        if jobs < 2 or _whole_voxels(whole_mesh, prof) * 8 < EARLY_MIN_VOXELS:
+        if jobs < 2 or whole_voxels(whole_mesh, prof) * 8 < EARLY_MIN_VOXELS:
             return None
         return cls(whole_mesh, prof, jobs=jobs)
 
