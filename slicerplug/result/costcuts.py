@@ -50,8 +50,9 @@ class _Cut:
 
 def costed_cuts(decomp, mesh, profile=None) -> list:
     """The best axis cut and the best pair of axis cuts of ``mesh`` by the cost model, as solutions on
-    ``decomp``'s samples (:func:`~slicerplug.decompose.solutions.cut_solution`, ``cut_pair_solution``);
-    none for a 2D run, a model over :data:`MAX_VOXELS`, or where no cut needs less support than the whole.
+    ``decomp``'s samples (:func:`~slicerplug.decompose.solutions.cut_solution`, ``cut_pair_solution``; the
+    pair only where it needs less support than the cut); none for a 2D run or a model over
+    :data:`MAX_VOXELS`. The ranking weighs them against the whole (it costs the whole once).
 
     decomp : the engine's :class:`~slicerplug.decompose.sampling.Decomposition` (3D); mesh : the input mesh
     (input frame); profile : a PrinterProfile, a shipped name or a path (None: the default)."""
@@ -68,14 +69,11 @@ def costed_cuts(decomp, mesh, profile=None) -> list:
 
 
 def _costed_impl(decomp, mesh, prof) -> list:
-    import costmodel
-
     from ..decompose.planarcut import CutPair, PlanarCut
     from ..decompose.solutions import cut_pair_solution, cut_solution
     from ..parts.cutting import to_manifold
     from ..parts.snapping import FaceSnapper
 
-    whole = costmodel.estimate(mesh, prof)  # the reference: its best orientation
     solid = to_manifold(mesh)
     volume = float(solid.volume())
     grid_lines = _grid_lines(decomp.grid)
@@ -91,10 +89,10 @@ def _costed_impl(decomp, mesh, prof) -> list:
     out = []
     first = PlanarCut(normal=best.normal, offset=best.offset, above=x @ best.normal > best.offset,
                       ups=np.stack([s.up for s in best.sides]), deficit=0)
-    if best.support_mm3 < whole.support_volume_mm3 and first.above.any() and (~first.above).any():
+    if first.above.any() and (~first.above).any():
         out.append(cut_solution(grid, first, **kw))
     pair = _best_pair(best, prof, volume, grid_lines, snap)
-    if pair is not None and pair[1] < min(best.support_mm3, whole.support_volume_mm3):
+    if pair is not None and pair[1] < best.support_mm3:
         second, _support, side = pair
         within = first.above if side == 1 else ~first.above
         above2 = within & (x @ second.normal > second.offset)
