@@ -59,8 +59,9 @@ class PlanarCut:
 def best_planar_cuts(grid: BaseGrid, *, criterion: str = "slope", top: int = 2, reach: float | None = None,
                      normals: np.ndarray | None = None, grids=None, min_fraction: float = 0.02,
                      within: np.ndarray | None = None) -> list[PlanarCut]:
-    """The ``top`` cuts with the least deficit by ``criterion``, best first, on distinct planes: the best of
-    each scanned direction, then the next best (a plane of a direction already kept lies 2 pitches from it).
+    """The ``top`` cuts with the least deficit by ``criterion``, best first, on distinct planes (a plane of a
+    direction already kept lies 2 pitches from it); by the slope criterion the best of each scanned direction
+    comes before a second of one direction.
 
     normals : (q, d) plane normals to scan (default: the axes of the input frame)
     reach : printable slope step per layer in cells (:func:`.slope.reach_cells`); needed for ``slope``
@@ -114,11 +115,13 @@ def _best_impl(grid, crit, top, reach, normals, grids, min_fraction, within) -> 
         refined += [(d2, q, o2, u2) for d2, o2, u2 in _scan(dgs[q], h, fine, crit, reach, min_fraction, within)]
     scored = sorted(scored + refined, key=lambda t: (t[0], t[1], t[2]))
     kept: list[tuple[int, int, float, np.ndarray]] = []
-    # the best cut of each direction first (the deficit only approximates the support, so a second direction
-    # is worth more to the cost model than a third height on the first), then distinct planes: another
-    # direction, or 2 pitches away
+    # slope criterion (the axes, for the cost model): the best cut of each direction first (the deficit only
+    # approximates the support, so a second axis is worth more to the cost model than a third height on the
+    # first); then distinct planes: another direction, or 2 pitches away. Not for the strict criterion: its
+    # directions are the many base directions, neighbours of one another, and its cuts are judged by the
+    # deficit itself (a slightly turned copy of the best cut beat the next height of it on a 2PD dumbbell)
     firsts = {}
-    for t in scored:
+    for t in scored if crit is CutCriterion.SLOPE else ():
         firsts.setdefault(t[1], t)
     for d, q, off, ups in [*sorted(firsts.values(), key=lambda t: (t[0], t[1], t[2])), *scored]:
         if len(kept) == top:
