@@ -138,8 +138,23 @@ def test_pipeline_adds_cuts_and_whole_and_pareto_keeps_the_front():
     sup = {id(s): support_cells(d, s) for s in d.alternatives}
     kept_ids = {id(s) for s in kept}
     cuts = sorted((s for s in d.alternatives if s.source == "planar_cut"), key=lambda s: sup[id(s)])
-    assert {id(s) for s in cuts[:3]} <= kept_ids  # the three cuts with the least support
     assert sum(1 for s in kept if s.source == "planar_cut") == 3
+    # three cuts: first the best of each plane direction that needs less support than the whole, then the
+    # cuts with the least support
+    whole_sup = sup[id(next(s for s in d.alternatives if s.part_count == 1))]
+
+    def direction(s):
+        n = np.asarray(s.planes[0].normal, dtype=float)
+        return tuple(np.round(n * np.sign(n[np.argmax(np.abs(n))]), 3))
+
+    firsts = {}
+    for s in cuts:
+        if sup[id(s)] < whole_sup:
+            firsts.setdefault(direction(s), s)
+    heads = sorted(firsts.values(), key=lambda s: sup[id(s)])[:3]
+    assert {id(s) for s in heads} <= kept_ids
+    rest = [s for s in cuts if id(s) not in {id(h) for h in heads}][:3 - len(heads)]
+    assert {id(s) for s in rest} <= kept_ids
     for s in kept:  # no kept cover has more parts and at least the support of another of its kind
         if s.source in ("cover", "slope_cover"):
             assert not any(o.part_count < s.part_count and sup[id(o)] <= sup[id(s)]
