@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["boundary_length_mm", "dilate_layers", "islands_per_layer", "layer_counts", "plane_components", "run_components"]
+__all__ = ["boundary_length_mm", "dilate_layers", "islands_per_layer", "layer_counts", "plane_components",
+           "run_components", "run_of", "run_outlines"]
 
 
 def _disk_rectangles(radius_px: float) -> tuple[tuple[int, int], ...]:
@@ -132,6 +133,36 @@ def plane_components(mask: np.ndarray, *, diagonal: bool):
     return start, end - start + 1, start // max(ny * nx, 1), label, n
 
 
+def _run_rows(start: np.ndarray, end: np.ndarray, nx: int):
+    """Row index (layer * ny + y), first and last column of each run; and the sort keys ``row * key + x``
+    of its last and first voxel (runs are in C order, so both keys increase)."""
+    row = start // nx
+    x0 = start - row * nx
+    x1 = end - row * nx
+    key = nx + 2
+    return row, x0, x1, row * key + x1, row * key + x0
+
+
+def _row_neighbours(rows, drow: int, ny: int, nx: int, d: int = 0):
+    """For each run, the range ``[lo, hi)`` of the runs of row ``row + drow`` (same layer) that overlap it,
+    or (``d = 1``) touch it at a corner; a contiguous range since runs are sorted. rows : :func:`_run_rows`."""
+    row, x0, x1, end_key, start_key = rows
+    key = nx + 2
+    lo = np.searchsorted(end_key, (row + drow) * key + x0 - d, side="left")
+    hi = np.searchsorted(start_key, (row + drow) * key + x1 + d, side="right")
+    y = row % ny
+    same_layer = (y != ny - 1) if drow > 0 else (y != 0)
+    return lo, np.where(same_layer, np.maximum(hi, lo), lo)
+
+
+def _pairs(lo: np.ndarray, hi: np.ndarray):
+    """The pairs ``(i, j)`` with ``lo[i] <= j < hi[i]``, as two (P,) int64 arrays."""
+    cnt = hi - lo
+    i = np.repeat(np.arange(len(lo)), cnt)
+    j = np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
+    return i, j
+
+
 def run_components(start: np.ndarray, end: np.ndarray, ny: int, nx: int, *, diagonal: bool):
     """Components of row runs (``start``, ``end`` : (R,) int64 flat indices of the first and last voxel,
     increasing, in a (L, ny, nx) raster): runs in neighbouring rows of a layer that overlap (``diagonal``:
@@ -141,21 +172,55 @@ def run_components(start: np.ndarray, end: np.ndarray, ny: int, nx: int, *, diag
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    row = start // nx  # layer * ny + y
-    x0 = start - row * nx
-    x1 = end - row * nx
-    d = 1 if diagonal else 0
-    key = nx + 2  # runs sorted by row * key + x (starts and ends alike)
-    # runs of the next row that touch run i: ends >= x0 - d, starts <= x1 + d (a contiguous range)
-    lo = np.searchsorted(row * key + x1, (row + 1) * key + x0 - d, side="left")
-    hi = np.searchsorted(row * key + x0, (row + 1) * key + x1 + d, side="right")
-    count = np.where((row + 1) % ny != 0, np.maximum(hi - lo, 0), 0)
-    total = int(count.sum())
-    i = np.repeat(np.arange(len(start)), count)
-    j = np.repeat(lo - np.cumsum(count) + count, count) + np.arange(total)
-    graph = coo_matrix((np.ones(total, dtype=np.int8), (i, j)), shape=(len(start),) * 2).tocsr()
+    i, j = _pairs(*_row_neighbours(_run_rows(start, end, nx), 1, ny, nx, 1 if diagonal else 0))
+    graph = coo_matrix((np.ones(len(i), dtype=np.int8), (i, j)), shape=(len(start),) * 2).tocsr()
     n, label = connected_components(graph, directed=False)
     return label, int(n)
+
+
+def run_outlines(start: np.ndarray, end: np.ndarray, ny: int, nx: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per row run (``start``, ``end`` : (R,) int64 flat indices of its first and last pixel, increasing, in a
+    (L, ny, nx) raster): its pixel edges facing outside the runs (the raster's border is outside) and its
+    boundary pixels (a 4-neighbour outside). A run has its two end edges; along y, each of its pixels not
+    covered by a run of the row above (below) has a top (bottom) edge; its end pixels are boundary pixels,
+    and so is an inner pixel unless covered both above and below. Runs of one row are disjoint, so coverage
+    is a sum of interval overlaps. Returns ``(edges, rim, overlap_next)``, each (R,) int64 (the last: the
+    longest overlap with a run of the next row)."""
+    rows = _run_rows(start, end, nx)
+    _row, x0, x1, _, _ = rows
+    length = x1 - x0 + 1
+    nxt_lo, nxt_hi = _row_neighbours(rows, 1, ny, nx)
+    prv_lo, prv_hi = _row_neighbours(rows, -1, ny, nx)
+
+    def overlap(a0, a1, b0, b1):
+        return np.maximum(np.minimum(a1, b1) - np.maximum(a0, b0) + 1, 0)
+
+    covered = np.zeros(len(start), dtype=np.int64)
+    overlap_next = np.zeros(len(start), dtype=np.int64)
+    for lo, hi, nxt in ((nxt_lo, nxt_hi, True), (prv_lo, prv_hi, False)):
+        i, j = _pairs(lo, hi)
+        ov = overlap(x0[i], x1[i], x0[j], x1[j])
+        np.add.at(covered, i, ov)
+        if nxt:
+            np.maximum.at(overlap_next, i, ov)
+    edges = 2 + 2 * length - covered
+    # inner pixels covered above and below: overlaps of (above x below) run pairs within x0 + 1 .. x1 - 1
+    na, nb = prv_hi - prv_lo, nxt_hi - nxt_lo
+    combos = na * nb
+    i = np.repeat(np.arange(len(start)), combos)
+    k = np.arange(int(combos.sum())) - np.repeat(np.cumsum(combos) - combos, combos)
+    a = prv_lo[i] + k // np.maximum(nb[i], 1)
+    b = nxt_lo[i] + k % np.maximum(nb[i], 1)
+    inner = np.zeros(len(start), dtype=np.int64)
+    lo = np.maximum(np.maximum(x0[a], x0[b]), x0[i] + 1)
+    hi = np.minimum(np.minimum(x1[a], x1[b]), x1[i] - 1)
+    np.add.at(inner, i, np.maximum(hi - lo + 1, 0))
+    return edges, length - inner, overlap_next
+
+
+def run_of(start: np.ndarray, pixels: np.ndarray) -> np.ndarray:
+    """The run holding each of ``pixels`` (P,) int64 flat indices (pixels of the runs): (P,) int64."""
+    return np.searchsorted(start, pixels, side="right") - 1
 
 
 def layer_counts(mask: np.ndarray) -> np.ndarray:

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from costmodel.mesh.layerops import (boundary_length_mm, dilate_layers, islands_per_layer, layer_counts,
-                                     plane_components, run_components)
+                                     plane_components, run_components, run_of, run_outlines)
 from costmodel.mesh.slicer import LayerRaster
 
 CONTACT_MARGIN_MM = 1.5  # PrusaSlicer SUPPORT_MATERIAL_MARGIN: contacts grow this far into free space
@@ -262,14 +262,14 @@ def _loop_excess_mm(base: np.ndarray, pixel_mm: float, lines_per_mm: np.ndarray,
     boundary-pixel counts (as :func:`~costmodel.mesh.layerops.boundary_length_mm` measures a layer), its
     loop that outline less ``2 pi`` half widths (an inward offset), and an island that nowhere holds a
     line's width (a square of ``ceil(2 half_width_px)`` pixels, or for wider lines a disk) has none.
-    Everything is counted on the row runs (:func:`_run_outlines`), not on the pixels. Returns (L,) float."""
+    Everything is counted on the row runs (:func:`~costmodel.mesh.layerops.run_outlines`), not on the pixels. Returns (L,) float."""
     n_layers, ny, nx = base.shape
     out = np.zeros(n_layers)
     src = base if unsnapped is None else unsnapped
     if not src.any():
         return out
     start, length, layer, label, n = plane_components(src, diagonal=True)
-    edges_run, rim_run, overlap_next = _run_outlines(start, start + length - 1, ny, nx)
+    edges_run, rim_run, overlap_next = run_outlines(start, start + length - 1, ny, nx)
     k = int(np.ceil(2.0 * half_width_px - 1e-9))  # a line's width in pixels
     if k <= 1:
         wide = np.ones(n, dtype=bool)
@@ -277,10 +277,8 @@ def _loop_excess_mm(base: np.ndarray, pixel_mm: float, lines_per_mm: np.ndarray,
         wide = np.bincount(label, weights=overlap_next >= 2, minlength=n) > 0
     else:  # a disk of a line's width fits: something is left after an erosion by half a line
         core = src & ~dilate_layers(~src, half_width_px)
-        comp = np.zeros(src.size, dtype=np.int32)
-        offset = np.arange(int(length.sum())) - np.repeat(np.cumsum(length) - length, length)
-        comp[np.repeat(start, length) + offset] = np.repeat(label, length).astype(np.int32)
-        wide = np.bincount(comp[core.reshape(-1)], minlength=n) > 0
+        wide = np.zeros(n, dtype=bool)
+        wide[label[run_of(start, np.flatnonzero(core))]] = True
     outline_mm = 0.5 * (np.bincount(label, weights=edges_run, minlength=n)
                         + np.bincount(label, weights=rim_run, minlength=n)) * pixel_mm
     loop_mm = np.where(wide, np.maximum(outline_mm - 2.0 * np.pi * half_width_px * pixel_mm, 0.0), 0.0)
@@ -297,7 +295,7 @@ def _loop_excess_mm(base: np.ndarray, pixel_mm: float, lines_per_mm: np.ndarray,
         b_start, b_length, b_layer, b_label, n_host = plane_components(base, diagonal=True)
         first = np.full(n, src.size, dtype=np.int64)
         np.minimum.at(first, label, start)
-        host = b_label[np.searchsorted(b_start, first, side="right") - 1]
+        host = b_label[run_of(b_start, first)]
         host_layer = np.zeros(n_host, dtype=np.int64)
         host_layer[b_label] = b_layer
         fill_mm = np.bincount(b_label, weights=b_length, minlength=n_host) * pixel_mm * pixel_mm \
@@ -305,63 +303,6 @@ def _loop_excess_mm(base: np.ndarray, pixel_mm: float, lines_per_mm: np.ndarray,
     loops = np.bincount(host[narrow], weights=loop_mm[narrow], minlength=n_host)
     np.add.at(out, host_layer, np.where(loops > 0, np.maximum(loops - fill_mm, 0.0), 0.0))
     return out
-
-
-def _run_outlines(start: np.ndarray, end: np.ndarray, ny: int, nx: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per row run (``start``, ``end`` : (R,) int64 flat indices of its first and last pixel, increasing, in a
-    (L, ny, nx) raster): its pixel edges facing outside the runs (the raster's border is outside) and its
-    boundary pixels (a 4-neighbour outside). A run has its two end edges; along y, each of its pixels not
-    covered by a run of the row above (below) has a top (bottom) edge; its end pixels are boundary pixels,
-    and so is an inner pixel unless covered both above and below. Runs of one row are disjoint, so coverage
-    is a sum of interval overlaps. Returns ``(edges, rim, overlap_next)``, each (R,) int64 (the last: the
-    longest overlap with a run of the next row)."""
-    row = start // nx  # layer * ny + y
-    x0 = start - row * nx
-    x1 = end - row * nx
-    length = x1 - x0 + 1
-    key = nx + 2
-    lo_key, hi_key = row * key + x1, row * key + x0  # sorted: runs in order, ends and starts alike
-
-    def neighbours(drow: int, valid: np.ndarray):
-        """For each run, the range [lo, hi) of runs in row ``row + drow`` overlapping it (4-adjacency)."""
-        lo = np.searchsorted(lo_key, (row + drow) * key + x0, side="left")
-        hi = np.searchsorted(hi_key, (row + drow) * key + x1, side="right")
-        return lo, np.where(valid, np.maximum(hi, lo), lo)
-
-    y = row % ny
-    nxt_lo, nxt_hi = neighbours(1, y != ny - 1)
-    prv_lo, prv_hi = neighbours(-1, y != 0)
-
-    def pairs(lo, hi):
-        cnt = hi - lo
-        i = np.repeat(np.arange(len(start)), cnt)
-        j = np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
-        return i, j
-
-    def overlap(a0, a1, b0, b1):
-        return np.maximum(np.minimum(a1, b1) - np.maximum(a0, b0) + 1, 0)
-
-    covered = np.zeros(len(start), dtype=np.int64)
-    overlap_next = np.zeros(len(start), dtype=np.int64)
-    for lo, hi in ((nxt_lo, nxt_hi), (prv_lo, prv_hi)):
-        i, j = pairs(lo, hi)
-        ov = overlap(x0[i], x1[i], x0[j], x1[j])
-        np.add.at(covered, i, ov)
-        if lo is nxt_lo:
-            np.maximum.at(overlap_next, i, ov)
-    edges = 2 + 2 * length - covered
-    # inner pixels covered above and below: overlaps of (above x below) run pairs within x0 + 1 .. x1 - 1
-    na, nb = prv_hi - prv_lo, nxt_hi - nxt_lo
-    combos = na * nb
-    i = np.repeat(np.arange(len(start)), combos)
-    k = np.arange(int(combos.sum())) - np.repeat(np.cumsum(combos) - combos, combos)
-    a = prv_lo[i] + k // np.maximum(nb[i], 1)
-    b = nxt_lo[i] + k % np.maximum(nb[i], 1)
-    inner = np.zeros(len(start), dtype=np.int64)
-    lo = np.maximum(np.maximum(x0[a], x0[b]), x0[i] + 1)
-    hi = np.minimum(np.minimum(x1[a], x1[b]), x1[i] - 1)
-    np.add.at(inner, i, np.maximum(hi - lo + 1, 0))
-    return edges, length - inner, overlap_next
 
 
 def _index_runs(idx: np.ndarray, line: int):

@@ -149,17 +149,11 @@ def _best_pair(cut: _Cut, prof, volume: float, grid_lines, snap):
 
 
 def _side(solid, face_down: np.ndarray, prof) -> _Side:
-    """``solid`` costed standing on its cut face (up ``face_down``) and upside down; the cheaper (support to
-    0.1 mm³, then time; the cut face on a tie)."""
-    import costmodel
-
+    """``solid`` costed standing on its cut face (up ``face_down``) and upside down; the cheaper
+    (:func:`~slicerplug.result.ranking.cheaper_way_up`: support to 0.1 mm³, then time; the cut face on a tie)."""
     from ..parts.cutting import to_trimesh
+    from .ranking import cheaper_way_up
 
-    mesh = to_trimesh(solid)
-    options = []
-    for up in (face_down, -face_down):
-        c = costmodel.estimate(mesh, prof, up=up)
-        options.append((round(c.support_volume_mm3, 1), c.time_s, up, c))
-    *_, up, c = min(options, key=lambda o: (o[0], o[1]))
-    return _Side(solid=solid, up=np.asarray(up, dtype=float), support_mm3=float(c.support_volume_mm3),
-                 time_s=float(c.time_s))
+    cost, turned = cheaper_way_up(to_trimesh(solid), prof, face_down)
+    return _Side(solid=solid, up=-face_down if turned else np.asarray(face_down, dtype=float),
+                 support_mm3=float(cost.support_volume_mm3), time_s=float(cost.time_s))

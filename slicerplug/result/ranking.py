@@ -105,27 +105,34 @@ def _part_costs(parts, prof) -> list:
 TWO_SIDED = frozenset({"planar_cut", "cut_pair"})
 
 
+def cheaper_way_up(mesh, prof, up) -> tuple:
+    """``mesh`` costed printed along ``up`` and along ``-up`` (:func:`costmodel.estimate`): ``(PrintCost,
+    turned)`` of the one with less support (to 0.1 mm³; then less time; ``up`` on a tie), ``turned`` when
+    that is ``-up``. up : (3,) in ``mesh``'s frame."""
+    import costmodel
+
+    up = np.asarray(up, dtype=float)
+    as_given = costmodel.estimate(mesh, prof, up=up)
+    other = costmodel.estimate(mesh, prof, up=-up)
+    key = lambda c: (round(c.support_volume_mm3, 1), c.time_s)  # noqa: E731
+    return (other, True) if key(other) < key(as_given) else (as_given, False)
+
+
 def _two_sided_costs(parts, prof) -> tuple[list, list[int]]:
-    """Each part (in its print frame, +z up) costed as placed and upside down, the one with less support
-    (to 0.1 mm³; then less time) kept. Returns ``(costs, flipped)``: PrintCost per part, and the positions
-    of the parts that print better upside down.
+    """Each part (in its print frame, +z up) costed as placed and upside down, the cheaper kept
+    (:func:`cheaper_way_up`). Returns ``(costs, flipped)``: PrintCost per part, and the positions of the
+    parts that print better upside down.
 
     A planar cut's side prints along one of the plane's two normals; the engine picks the one with the
     smaller voxel deficit (standing on the cut face on ties), but a part a few voxels tall (a 2 mm plate
     cut through its thickness) or with sub-voxel overhangs ties or inverts on the voxels where the cost
     model's 0.25 mm raster does not: there the cost model decides."""
-    import costmodel
-
     costs, flipped = [], []
     for i, p in enumerate(parts):
-        as_cut = costmodel.estimate(p, prof, up=(0.0, 0.0, 1.0))
-        upside_down = costmodel.estimate(p, prof, up=(0.0, 0.0, -1.0))
-        key = lambda c: (round(c.support_volume_mm3, 1), c.time_s)  # noqa: E731
-        if key(upside_down) < key(as_cut):
-            costs.append(upside_down)
+        cost, turned = cheaper_way_up(p, prof, (0.0, 0.0, 1.0))
+        costs.append(cost)
+        if turned:
             flipped.append(i)
-        else:
-            costs.append(as_cut)
     return costs, flipped
 
 
