@@ -6,6 +6,7 @@ Public entry points (imported lazily so ``import costmodel`` stays cheap):
 
 - :func:`costmodel.load_profile` — a shipped name, our TOML, a PrusaSlicer .ini or a Cura JSON.
 - :func:`costmodel.estimate` — print cost of a mesh in an orientation (layer slicer + support).
+- :func:`costmodel.support_volume` — its support plastic alone (faster, for searches).
 - :func:`costmodel.compare` — whole model vs parts, the real saving.
 - :func:`costmodel.evaluate_gcode` — per-feature filament, mass, cost and planner time of a G-code file.
 - :func:`costmodel.format_duration` — the one way a duration is written (``1h 02m 03s``).
@@ -23,6 +24,7 @@ _LAZY = {
     "load_profile": "costmodel.profiles.loader",
     "available_profiles": "costmodel.profiles.loader",
     "estimate": "costmodel.mesh.cost",
+    "support_volume": "costmodel.mesh.cost",
     "compare": "costmodel.mesh.cost",
     "PrintCost": "costmodel.mesh.cost",
     "evaluate_gcode": "costmodel.gcode.evaluate",

@@ -208,11 +208,13 @@ def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, 
         from .decompose.alternatives import pareto_alternatives
 
         kept = pareto_alternatives(decomp)  # only these are worth cutting and costing
-        from .result.costcuts import costed_cuts
+        from .result.costcuts import MAX_PARTS, costed_cuts
 
-        progress.stage("axis cuts by the cost model")
         t_cuts = time.perf_counter()
-        costed = costed_cuts(decomp, shape.mesh, profile)  # small models: cuts finer than the voxels see
+        seed = next((s for s in kept if s.source == "planar_cut"), None)  # the engine's best cut, split further
+        tree_parts = min(MAX_PARTS, params.max_parts)
+        costed = (costed_cuts(decomp, shape.mesh, profile, seed=seed, max_parts=tree_parts, progress=progress)
+                  if tree_parts >= 2 else [])  # small models only
         decomp = replace(decomp, alternatives=kept + costed, best=kept[0],
                          timing_s={**decomp.timing_s, "cost_cuts": round(time.perf_counter() - t_cuts, 4)},
                          counts={**decomp.counts, "cost_cuts": len(costed)})

@@ -186,7 +186,18 @@ def estimate(mesh, profile=None, *, up=None) -> PrintCost:
     return dataclasses.replace(best, candidates=cands)
 
 
-def _estimate_impl(v, f, prof: PrinterProfile, up) -> PrintCost:
+def support_volume(mesh, profile=None, *, up) -> float:
+    """Support plastic (mm³) of ``mesh`` printed along ``up`` (input frame): exactly
+    ``estimate(mesh, profile, up=up).support_volume_mm3``, without the model material and the time
+    (about 30 % of an estimate), for searches that compare many orientations or cuts by support first."""
+    v, f = _mesh_arrays(mesh)
+    prof = _as_profile(profile)
+    raster = _layers(v, f, prof, tuple(float(x) for x in np.asarray(up, dtype=float).reshape(3)))[4]
+    return float(estimate_support(raster, prof).total_volume_mm3)
+
+
+def _layers(v, f, prof: PrinterProfile, up):
+    """(unit up, placed vertices, layer tops, layer mids, LayerRaster) of one orientation."""
     norm = float(np.linalg.norm(up))
     if not np.isfinite(norm) or norm == 0:
         raise ValueError(f"up must be a non-zero 3-vector, got {up!r}")
@@ -200,6 +211,12 @@ def _estimate_impl(v, f, prof: PrinterProfile, up) -> PrintCost:
     ext = np.ptp(pv[:, :2], axis=0) + 4 * PIXEL_MM
     pixel = max(PIXEL_MM, float(np.sqrt(ext[0] * ext[1] * len(mid) / VOXEL_BUDGET)))
     raster = rasterize_layers(pv, f, mid, pixel_mm=pixel, threshold_deg=prof.effective_threshold_deg, thickness=th)
+    return up, pv, top, mid, raster
+
+
+def _estimate_impl(v, f, prof: PrinterProfile, up) -> PrintCost:
+    up, pv, top, mid, raster = _layers(v, f, prof, up)
+    height = float(pv[:, 2].max())
     contour, _area = contour_stats(pv, f, mid)
     sup = estimate_support(raster, prof)
     mat = model_material(raster, contour, prof)

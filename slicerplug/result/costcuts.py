@@ -1,159 +1,313 @@
-"""Axis cuts scored by the cost model itself, for models small enough to cost every one (issue 14).
+"""Cuts scored by the cost model itself: a greedy tree of exact planes, on models small enough (issue 14).
 
-The engine's planar cuts (:mod:`slicerplug.decompose.planarcut`) are found on the voxels: ~10 k samples, a
-pitch of about 1 mm on a small model. Features finer than that (an engraved letter 1 mm deep, the rim of a
-2 mm plate) are invisible there, so the cut that removes their support is never offered: on the 20 mm xyz
-cube every voxel cut ties at zero while the cost model (0.25 mm pixels) tells a 100 % saving from none.
+The engine's planar cuts (:mod:`slicerplug.decompose.planarcut`) and BSP covers are found on the voxels:
+~10 k samples, a pitch of about 1 mm on a small model. Features finer than that (an engraved letter 1 mm
+deep, the rim of a 2 mm plate, a lip leaning out 0.3 mm above the bed) are invisible there, so the cut that
+removes their support is never offered: on the 20 mm xyz cube every voxel cut ties at zero while the cost
+model (0.25 mm pixels) tells a 100 % saving from none.
 
 For a small model (the whole's cost-model raster under :data:`MAX_VOXELS`) this module does what a person
-with a slicer would: every axis plane at :data:`FRACTIONS` of the model's extent cut exactly, each side
-costed standing on either side (``+normal`` / ``-normal``), the cheapest cut kept; then each side of that cut
-cut again the same way (a pair of cuts, three sides). The two answers join the alternatives as a
-``planar_cut`` and a ``cut_pair`` (their sides still turned over by the ranking where that prints better);
-the ranking then weighs them against everything else. Not in the paper.
+with a slicer would, greedily (a best-first BSP as in Chopper, Luo et al. 2012, scored by the cost model
+instead of a proxy). Not in the paper.
+
+- A *leaf* is a solid (exact, input frame) with its samples, the up it prints best along and its support.
+- The best *split* of a leaf: every plane normal to an axis (and to the seed's cut, below) at
+  :data:`FRACTIONS` of the leaf's extent, cut exactly; each side costed standing on its cut face, upside
+  down and along the leaf's own up (:func:`~slicerplug.result.ranking.cheapest_up`); the plane whose two
+  sides need the least support (then time) wins. Computed once per leaf.
+- Each step applies the split that removes the most support, until :data:`MAX_PARTS` leaves, or no split
+  removes :data:`MIN_GAIN_SHARE` of the first cut's support (and 0.5 mm³), or at most
+  :data:`MAX_SPLITS_TRIED` leaves were split.
+- Two seeds. **The whole model**: its first split is always taken (the best single cut, ``planar_cut``),
+  the next is the best pair (``cut_pair``), then ``cut_tree`` (three planes or more). **The engine's best
+  planar cut**, whose plane can lie along any base direction (its normal joins the split normals): its
+  sides are split further, each state from two planes on an alternative.
+
+Every state becomes a solution on the engine's samples (:func:`~slicerplug.decompose.solutions
+._plane_solution`: each side's solid pieces are parts; the interface between two sides lies on the plane of
+their nearest common split). Axis planes are placed halfway between sample layers, where the export's
+label boundary puts them, and cut where the export snaps them (onto a flat face within a voxel), so what is
+costed here is what gets printed; the ranking then costs the exported parts again and weighs them against
+everything else.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 FRACTIONS = (0.1, 0.23, 0.37, 0.5, 0.63, 0.77, 0.9)  # plane heights, as a share of the extent cut
-MAX_VOXELS = 2.5e6  # cost-model raster voxels of the whole up to which every axis cut is costed
+MAX_VOXELS = 2.5e6  # cost-model raster voxels of the whole up to which the tree is searched
 MIN_SHARE = 0.02  # a side under this share of the volume is no part
+MAX_PARTS = 6  # leaves of a tree ("a few parts")
+MIN_GAIN_SHARE = 0.01  # a split must remove this share of the first cut's support (and MIN_GAIN_MM3)
+MIN_GAIN_MM3 = 0.5
+MAX_SPLITS_TRIED = 10  # leaves whose best split is searched, per seed (~84-126 estimates each)
+MIN_SAMPLES = 4  # a side with fewer engine samples cannot be labelled
 
 
-@dataclass(frozen=True)
-class _Side:
-    """One side of a cut: its solid, the up it prints best along and its support (mm³) and time (s)."""
+@dataclass
+class _Leaf:
+    """A solid of a tree: ``mask`` (n,) bool its samples, ``path`` the (plane id, side) splits that cut it
+    out, root first; ``split`` the cached best split (False: none).
+
+    Its support is the least over its candidate ``ups`` (:func:`costmodel.support_volume`, to 0.1 mm³);
+    the up among those tied on it that prints fastest is chosen (a full :func:`costmodel.estimate` each)
+    only when :meth:`resolve` is called: when the leaf is split, printed, or compared on time."""
 
     solid: object  # manifold3d.Manifold, input frame
-    up: np.ndarray  # (3,)
+    mask: np.ndarray
     support_mm3: float
-    time_s: float
+    ups: list  # (3,) arrays tied on the least support, in preference order
+    mesh: object = field(default=None, repr=False)  # trimesh of ``solid``
+    path: tuple = ()
+    split: object = field(default=None, repr=False)
+    _time_s: float | None = field(default=None, repr=False)
+
+    def resolve(self, prof) -> None:
+        if self._time_s is not None:
+            return
+        if self.mesh is None:  # the root: never printed as a leaf of a state
+            self._time_s = np.inf
+            return
+        from .ranking import cheapest_up
+
+        cost, i = cheapest_up(self.mesh, prof, self.ups)
+        self.ups = [self.ups[i]]
+        self.support_mm3, self._time_s = float(cost.support_volume_mm3), float(cost.time_s)
+
+    def up(self, prof) -> np.ndarray | None:
+        self.resolve(prof)
+        return self.ups[0] if self.ups else None
+
+    def time_s(self, prof) -> float:
+        self.resolve(prof)
+        return self._time_s
 
 
 @dataclass(frozen=True)
-class _Cut:
-    normal: np.ndarray  # (3,)
-    offset: float
-    sides: tuple  # (below, above) _Side
+class _Split:
+    plane: int
+    sides: tuple  # (below, above) _Leaf
 
     @property
     def support_mm3(self) -> float:
         return sum(s.support_mm3 for s in self.sides)
 
-    @property
-    def key(self) -> tuple:
-        return round(self.support_mm3, 1), sum(s.time_s for s in self.sides)
+    def key(self, prof) -> tuple:
+        return round(self.support_mm3, 1), sum(s.time_s(prof) for s in self.sides)
 
 
-def costed_cuts(decomp, mesh, profile=None) -> list:
-    """The best axis cut and the best pair of axis cuts of ``mesh`` by the cost model, as solutions on
-    ``decomp``'s samples (:func:`~slicerplug.decompose.solutions.cut_solution`, ``cut_pair_solution``; the
-    pair only where it needs less support than the cut); none for a 2D run or a model over
-    :data:`MAX_VOXELS`. The ranking weighs them against the whole (it costs the whole once).
+def costed_cuts(decomp, mesh, profile=None, *, seed=None, max_parts: int = MAX_PARTS, progress=None) -> list:
+    """The states of the cost model's cut trees as solutions on ``decomp``'s samples (2 parts or more, see
+    the module docstring); none for a 2D run or a model over :data:`MAX_VOXELS`.
 
     decomp : the engine's :class:`~slicerplug.decompose.sampling.Decomposition` (3D); mesh : the input mesh
-    (input frame); profile : a PrinterProfile, a shipped name or a path (None: the default)."""
+    (input frame); profile : a PrinterProfile, a shipped name or a path (None: the default)
+    seed : a ``planar_cut`` :class:`~slicerplug.decompose.solutions.Solution` of the engine whose sides are
+        split further (None: the whole model only)
+    max_parts : leaves per tree (2..64); progress : a Reporter, told the stage when the search runs
+    """
     from costmodel.profiles import load_profile
 
     from .ranking import whole_voxels
 
+    if not 2 <= int(max_parts) <= 64:
+        raise ValueError(f"max_parts must be in 2..64, got {max_parts}")
     if decomp.grid.dim != 3:
         return []
     prof = load_profile(profile)  # a PrinterProfile passes through
     if whole_voxels(mesh, prof) > MAX_VOXELS:
         return []
-    return _costed_impl(decomp, mesh, prof)
+    if progress is not None:
+        progress.stage("cuts costed by the cost model")
+    return _costed_impl(decomp, mesh, prof, seed, int(max_parts))
 
 
-def _costed_impl(decomp, mesh, prof) -> list:
-    from ..decompose.planarcut import CutPair, PlanarCut
-    from ..decompose.solutions import cut_pair_solution, cut_solution
+def _costed_impl(decomp, mesh, prof, seed, max_parts: int) -> list:
+    from ..decompose.solutions import _plane_solution
     from ..parts.cutting import to_manifold
-    from ..parts.snapping import FaceSnapper
 
-    solid = to_manifold(mesh)
-    volume = float(solid.volume())
-    grid_lines = _grid_lines(decomp.grid)
-    pitch = float(decomp.grid.pitch)
-    snap = FaceSnapper(mesh.vertices, mesh.faces, reach_mm=pitch, min_area_mm2=4.0 * pitch ** 2)  # as the export
-    singles = _axis_cuts(solid, prof, volume, grid_lines, snap)
-    if not singles:
-        return []
-    best = min(singles, key=lambda c: c.key)
-    grid, x = decomp.grid, decomp.grid.samples
+    tree = _Tree(decomp, to_manifold(mesh), prof, mesh)
+    axes = list(np.eye(3))
+    root = _Leaf(solid=tree.solid, mask=np.ones(decomp.grid.n, dtype=bool), support_mm3=np.inf, ups=[])
+    states = tree.grow([root], axes, max_parts=max_parts)
+    seeded = []
+    if seed is not None and seed.planes:
+        first = states[0] if states else None
+        start = tree.seed_leaves(seed)
+        if start is not None and (first is None or not _same_plane(tree.planes[start[0].path[0][0]],
+                                                                   tree.planes[first[0].path[0][0]], tree.pitch)):
+            normal = tree.planes[start[0].path[0][0]].normal
+            extra = [] if np.isclose(np.abs(normal).max(), 1.0) else [normal]
+            seeded = tree.grow(start, axes + extra, max_parts=max_parts, min_gain_of=start)[1:]
+    grid = decomp.grid
     cell_vol = grid.pitch ** 3
     kw = dict(whole_waste=decomp.whole_waste / cell_vol, cell_vol=cell_vol, grids=decomp.grids)
     out = []
-    first = PlanarCut(normal=best.normal, offset=best.offset, above=x @ best.normal > best.offset,
-                      ups=np.stack([s.up for s in best.sides]), deficit=0)
-    if first.above.any() and (~first.above).any():
-        out.append(cut_solution(grid, first, **kw))
-    pair = _best_pair(best, prof, volume, grid_lines, snap)
-    if pair is not None and pair[1] < best.support_mm3:
-        second, _support, side = pair
-        within = first.above if side == 1 else ~first.above
-        above2 = within & (x @ second.normal > second.offset)
-        if above2.any() and (within & ~above2).any():
-            sec = PlanarCut(normal=second.normal, offset=second.offset, above=above2,
-                            ups=np.stack([s.up for s in second.sides]), deficit=0, within=within)
-            keep = ~within
-            labels = np.where(keep, 0, np.where(above2, 2, 1)).astype(np.int32)
-            out.append(cut_pair_solution(grid, CutPair(first=first, second=sec, labels=labels,
-                                                       ups=np.stack([best.sides[1 - side].up, *sec.ups]),
-                                                       deficit=0), **kw))
+    for state in states + seeded:
+        sides = np.zeros(grid.n, dtype=np.int64)
+        for i, leaf in enumerate(state):
+            sides[leaf.mask] = i
+        ups = np.stack([leaf.up(prof) for leaf in state])
+        used = {p for leaf in state for p, _ in leaf.path}
+
+        def plane_of(a, b, state=state):
+            pa, pb = state[a].path, state[b].path
+            at = next(i for i, (u, v) in enumerate(zip(pa, pb)) if u != v)
+            return tree.planes[pa[at][0]]
+
+        source = {1: "planar_cut", 2: "cut_pair"}.get(len(used), "cut_tree")
+        sol = _plane_solution(grid, sides, ups, plane_of, source=source, **kw)
+        if sol.part_count <= max_parts:
+            out.append(sol)
     return out
 
 
-def _grid_lines(grid):
-    """Per axis, ``(first, pitch)``: the planes halfway between the sample layers lie at
-    ``first + pitch * (i + 0.5)``. A cut placed there is the plane the export fits to the voxel labels
-    (it cuts along the labels' boundary), so what is costed here is what gets printed."""
-    first = grid.samples.min(axis=0)
-    return [(float(first[a]), float(grid.pitch)) for a in range(3)]
+def _same_plane(a, b, pitch: float) -> bool:
+    """Planes ``a``, ``b`` (``normal``, ``offset``) parallel and within a pitch of each other."""
+    c = float(a.normal @ b.normal)
+    return abs(c) > 0.999 and abs(a.offset - np.sign(c) * b.offset) < pitch
 
 
-def _axis_cuts(solid, prof, volume: float, grid_lines, snap) -> list[_Cut]:
-    """Every axis plane at FRACTIONS of ``solid``'s extent (moved to the nearest plane between sample
-    layers, :func:`_grid_lines`), both sides costed both ways up. ``snap`` : the export's
-    :class:`~slicerplug.parts.snapping.FaceSnapper`: the solid is cut where the export will cut (on a flat
-    face of the model within a voxel of the plane), the samples split at the plane between layers."""
-    box = np.asarray(solid.bounding_box(), dtype=float)  # (xmin, ymin, zmin, xmax, ymax, zmax)
-    lo, hi = box[:3], box[3:]
-    cuts = []
-    for axis in range(3):
-        n = np.eye(3)[axis]
-        first, pitch = grid_lines[axis]
-        offs = {first + pitch * (np.round((lo[axis] + f * (hi[axis] - lo[axis]) - first) / pitch - 0.5) + 0.5)
-                for f in FRACTIONS}
-        for off in sorted(float(o) for o in offs):
-            above, below = solid.split_by_plane(tuple(float(v) for v in n), float(snap.offset(n, off)))
-            if min(above.volume(), below.volume()) < MIN_SHARE * volume:
-                continue
-            cuts.append(_Cut(normal=n, offset=off, sides=(_side(below, -n, prof), _side(above, n, prof))))
-    return cuts
+class _Tree:
+    """The planes cut so far and the cost model's verdict on each side; the split search and the greedy growth."""
 
+    def __init__(self, decomp, solid, prof, mesh):
+        from ..parts.snapping import FaceSnapper
 
-def _best_pair(cut: _Cut, prof, volume: float, grid_lines, snap):
-    """Each side of ``cut`` cut again by every axis plane over its own extent: ``(second cut, total support,
-    the side cut)`` of the cheapest, or None."""
-    best = None
-    for i, side in enumerate(cut.sides):
-        for c in _axis_cuts(side.solid, prof, volume, grid_lines, snap):
-            total = c.support_mm3 + cut.sides[1 - i].support_mm3
-            if best is None or (round(total, 1), c.key[1]) < (round(best[1], 1), best[0].key[1]):
-                best = (c, total, i)
-    return best
+        self.solid, self.prof = solid, prof
+        self.volume = float(solid.volume())
+        self.x = decomp.grid.samples
+        self.pitch = float(decomp.grid.pitch)
+        self.first = self.x.min(axis=0)  # sample layers: first + pitch * i
+        self.snap = FaceSnapper(mesh.vertices, mesh.faces, reach_mm=self.pitch,
+                                min_area_mm2=4.0 * self.pitch ** 2)  # as the export snaps
+        self.planes: list = []
 
+    def plane_id(self, normal, offset) -> int:
+        from ..decompose.bsp import Plane
 
-def _side(solid, face_down: np.ndarray, prof) -> _Side:
-    """``solid`` costed standing on its cut face (up ``face_down``) and upside down; the cheaper
-    (:func:`~slicerplug.result.ranking.cheaper_way_up`: support to 0.1 mm³, then time; the cut face on a tie)."""
-    from ..parts.cutting import to_trimesh
-    from .ranking import cheaper_way_up
+        self.planes.append(Plane(normal=np.asarray(normal, dtype=float), offset=float(offset)))
+        return len(self.planes) - 1
 
-    cost, turned = cheaper_way_up(to_trimesh(solid), prof, face_down)
-    return _Side(solid=solid, up=-face_down if turned else np.asarray(face_down, dtype=float),
-                 support_mm3=float(cost.support_volume_mm3), time_s=float(cost.time_s))
+    def grow(self, leaves: list, normals: list, *, max_parts: int, min_gain_of=None) -> list:
+        """States (lists of leaves) after each greedy split of ``leaves``; the first split of a lone root is
+        taken whatever it gains. min_gain_of : leaves whose support sets the gain threshold (None: the
+        first state's)."""
+        states = [list(leaves)]
+        tried = 0
+        floor = None if min_gain_of is None else self._min_gain(min_gain_of)
+        while len(states[-1]) < max_parts:
+            cur = states[-1]
+            best = max((leaf.support_mm3 - leaf.split.support_mm3 for leaf in cur if leaf.split), default=-np.inf)
+            # a split gains at most its leaf's support: leaves are searched, most support first, only while
+            # one could still beat the best gain known and the floor
+            for leaf in sorted((leaf for leaf in cur if leaf.split is None), key=lambda leaf: -leaf.support_mm3):
+                if leaf.support_mm3 <= max(0.05, floor or 0.0, best) or tried >= MAX_SPLITS_TRIED:
+                    break
+                leaf.split = self.best_split(leaf, normals) or False
+                tried += 1
+                if leaf.split:
+                    best = max(best, leaf.support_mm3 - leaf.split.support_mm3)
+            gains = [(leaf.support_mm3 - leaf.split.support_mm3, -i) for i, leaf in enumerate(cur) if leaf.split]
+            if not gains:
+                break
+            gain, neg_i = max(gains)
+            if floor is not None and gain < floor:
+                break
+            i = -neg_i
+            states.append(cur[:i] + list(cur[i].split.sides) + cur[i + 1:])
+            if floor is None:
+                floor = self._min_gain(states[-1])
+        return states[1:] if min_gain_of is None else states
+
+    @staticmethod
+    def _min_gain(leaves) -> float:
+        return max(MIN_GAIN_MM3, MIN_GAIN_SHARE * sum(leaf.support_mm3 for leaf in leaves))
+
+    def best_split(self, leaf: _Leaf, normals: list) -> _Split | None:
+        """The plane among ``normals`` x :data:`FRACTIONS` of ``leaf``'s extent whose sides need the least
+        support (to 0.1 mm³; then the least time); None when no plane leaves two sides of
+        :data:`MIN_SHARE` of the volume."""
+        from ..geometry.manifold import arrays
+
+        verts, _ = arrays(leaf.solid)
+        h_x = self.x @ np.array(normals).T  # (n, q)
+        parent_up = leaf.up(self.prof)
+        j = len(self.planes)  # the id the chosen plane gets
+        found = []  # (rounded support, _Split, normal, offset)
+        for q, n in enumerate(normals):
+            h = verts @ n
+            lo, hi = float(h.min()), float(h.max())
+            for off in self._offsets(n, lo, hi):
+                above, below = leaf.solid.split_by_plane(tuple(float(v) for v in n), float(self.snap.offset(n, off)))
+                if min(above.volume(), below.volume()) < MIN_SHARE * self.volume:
+                    continue
+                up_side = h_x[:, q] > off
+                masks = (leaf.mask & ~up_side, leaf.mask & up_side)
+                if min(int(m.sum()) for m in masks) < MIN_SAMPLES:
+                    continue
+                least = min((f[0] for f in found), default=np.inf)
+                sides = []
+                for k, (solid, m, face_down) in enumerate(((below, masks[0], -n), (above, masks[1], n))):
+                    ups = [face_down, -face_down]  # on its cut face, upside down, as its leaf printed
+                    if parent_up is not None and abs(float(parent_up @ face_down)) < 0.999:
+                        ups.append(parent_up)
+                    sides.append(self._side(solid, m, ups, leaf.path + ((j, k),)))
+                    if round(sides[0].support_mm3, 1) > least:
+                        break  # one side alone needs more support than the best pair: no better
+                if len(sides) == 2:
+                    cut = _Split(plane=j, sides=tuple(sides))
+                    found.append((round(cut.support_mm3, 1), cut, n, off))
+        if not found:
+            return None
+        least = min(f[0] for f in found)
+        _, cut, n, off = min((f for f in found if f[0] == least), key=lambda f: f[1].key(self.prof)[1])
+        self.plane_id(n, off)  # == j
+        return cut
+
+    def _offsets(self, n, lo: float, hi: float) -> list[float]:
+        """Plane offsets at FRACTIONS of [lo, hi]; along an axis moved halfway between sample layers."""
+        offs = [lo + f * (hi - lo) for f in FRACTIONS]
+        a = int(np.argmax(np.abs(n)))
+        if np.isclose(abs(n[a]), 1.0):
+            s = float(np.sign(n[a]))
+            first = s * self.first[a]  # layers of n . x lie at s * (first + pitch * i)
+            offs = [first + self.pitch * (np.round((o - first) / self.pitch - 0.5) + 0.5) for o in offs]
+        return sorted({float(o) for o in offs})
+
+    def _side(self, solid, mask, ups, path) -> _Leaf:
+        """A side costed along each of ``ups`` by its support alone (the fastest of the tied ups is chosen
+        when needed, :meth:`_Leaf.resolve`)."""
+        import costmodel
+
+        from ..parts.cutting import to_trimesh
+
+        mesh = to_trimesh(solid)
+        sup = [costmodel.support_volume(mesh, self.prof, up=u) for u in ups]
+        least = min(round(v, 1) for v in sup)
+        tied = [i for i, v in enumerate(sup) if round(v, 1) == least]
+        return _Leaf(solid=solid, mask=mask, support_mm3=float(sup[tied[0]]),
+                     ups=[np.asarray(ups[i], dtype=float) for i in tied], mesh=mesh, path=path)
+
+    def seed_leaves(self, seed) -> list | None:
+        """The two sides of the engine's planar cut ``seed`` (one plane: its first interface), each costed
+        along its parts' up and upside down; None when the plane leaves no two sides."""
+        itf = seed.planes[0]
+        n = np.asarray(itf.normal, dtype=float)
+        n = n / np.linalg.norm(n)
+        off = float(itf.offset) / float(np.linalg.norm(itf.normal))
+        above, below = self.solid.split_by_plane(tuple(float(v) for v in n), float(self.snap.offset(n, off)))
+        if min(above.volume(), below.volume()) < MIN_SHARE * self.volume:
+            return None
+        up_side = self.x @ n > off
+        if min(int(up_side.sum()), int((~up_side).sum())) < MIN_SAMPLES:
+            return None
+        pid = self.plane_id(n, off)
+        out = []
+        for k, (s, m) in enumerate(((below, ~up_side), (above, up_side))):
+            share = [int((p.mask & m).sum()) for p in seed.parts]
+            up = np.asarray(seed.parts[int(np.argmax(share))].up, dtype=float)
+            out.append(self._side(s, m, [up, -up], ((pid, k),)))
+        return out

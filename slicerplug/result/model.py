@@ -55,7 +55,7 @@ class Alternative:
     """One decomposition: its parts, where it came from and what it saves.
 
     source : "cover" (the paper's exact/overlapping cover), "slope_cover", "planar_cut", "cut_pair",
-        "bsp_cover" or "whole"
+        "cut_tree" (three planes or more, :mod:`.costcuts`), "bsp_cover" or "whole"
     deficit_saving : eq. 5 on the voxel deficit; estimated_saving : the cost model's real saving once
         ranked (:mod:`slicerplug.result.ranking`), else the deficit saving
     labels : (nx, ny, nz) int16 part index per voxel, -1 outside (3D; stored in labels.npz)

@@ -105,17 +105,23 @@ def _part_costs(parts, prof) -> list:
 TWO_SIDED = frozenset({"planar_cut", "cut_pair"})
 
 
-def cheaper_way_up(mesh, prof, up) -> tuple:
-    """``mesh`` costed printed along ``up`` and along ``-up`` (:func:`costmodel.estimate`): ``(PrintCost,
-    turned)`` of the one with less support (to 0.1 mm³; then less time; ``up`` on a tie), ``turned`` when
-    that is ``-up``. up : (3,) in ``mesh``'s frame."""
+def cheapest_up(mesh, prof, ups) -> tuple:
+    """``mesh`` costed printed along each of ``ups`` : (k, 3) in ``mesh``'s frame (:func:`costmodel.estimate`):
+    ``(PrintCost, i)`` of the one with the least support (to 0.1 mm³; then least time; the first on a tie)."""
     import costmodel
 
+    costs = [costmodel.estimate(mesh, prof, up=np.asarray(u, dtype=float)) for u in ups]
+    key = lambda i: (round(costs[i].support_volume_mm3, 1), costs[i].time_s, i)  # noqa: E731
+    best = min(range(len(costs)), key=key)
+    return costs[best], best
+
+
+def cheaper_way_up(mesh, prof, up) -> tuple:
+    """``mesh`` costed printed along ``up`` and along ``-up`` (:func:`cheapest_up`): ``(PrintCost, turned)``,
+    ``turned`` when ``-up`` needs less support (to 0.1 mm³; then less time; ``up`` on a tie). up : (3,)."""
     up = np.asarray(up, dtype=float)
-    as_given = costmodel.estimate(mesh, prof, up=up)
-    other = costmodel.estimate(mesh, prof, up=-up)
-    key = lambda c: (round(c.support_volume_mm3, 1), c.time_s)  # noqa: E731
-    return (other, True) if key(other) < key(as_given) else (as_given, False)
+    cost, i = cheapest_up(mesh, prof, (up, -up))
+    return cost, i == 1
 
 
 def _two_sided_costs(parts, prof) -> tuple[list, list[int]]:

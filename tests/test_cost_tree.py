@@ -1,0 +1,99 @@
+"""The greedy tree of cuts scored by the cost model (slicerplug.result.costcuts): its growth rule on stub
+leaves, and a known answer on a box whose grooves need one plane each."""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import trimesh
+
+from slicerplug.input.shape import shape_from_mesh
+from slicerplug.result import costcuts
+from slicerplug.result.costcuts import _Leaf, _Split, _Tree
+
+
+class _StubTree(_Tree):
+    """_Tree.grow over leaves whose best splits are given: ``splits[name]`` -> (support of each side)."""
+
+    def __init__(self, splits):
+        self.splits, self.searched, self.planes, self.prof = splits, [], [], None
+
+    def best_split(self, leaf, normals):
+        self.searched.append(leaf.mask)
+        sides = self.splits.get(leaf.mask)
+        if sides is None:
+            return None
+        return _Split(plane=0, sides=tuple(_leaf(f"{leaf.mask}{k}", s) for k, s in enumerate(sides)))
+
+
+def _leaf(name, support):
+    return _Leaf(solid=None, mask=name, support_mm3=float(support), ups=[np.array([0.0, 0.0, 1.0])])
+
+
+def test_growth_takes_the_largest_gain_and_searches_only_leaves_that_could_beat_it():
+    tree = _StubTree({"r": (60.0, 40.0), "r0": (5.0, 1.0), "r1": (39.5, 0.0), "r00": (2.5, 2.0)})
+    states = tree.grow([_leaf("r", np.inf)], [], max_parts=6)
+    names = [[leaf.mask for leaf in s] for s in states]
+    # the root is split whatever it gains; then r0 (60 -> 6 mm³, gain 54) is split
+    assert names == [["r0", "r1"], ["r00", "r01", "r1"]]
+    # step 2 searched r0 (most support first) and not r1: a split gains at most its leaf's 40 mm³ < 54;
+    # step 3 searched r1 and r00, each gaining 0.5 mm³, under the floor (1 % of the first cut's 100 mm³):
+    # growth stopped; r01 (1 mm³) could not gain the floor and was never searched
+    assert tree.searched == ["r", "r0", "r1", "r00"]
+
+
+def test_growth_stops_at_max_parts():
+    splits = {"r": (50.0, 50.0), "r0": (0.0, 10.0), "r1": (0.0, 10.0), "r01": (0.0, 1.0), "r11": (0.0, 1.0)}
+    tree = _StubTree(splits)
+    states = tree.grow([_leaf("r", np.inf)], [], max_parts=3)
+    assert [len(s) for s in states] == [2, 3]
+
+
+def _grooved_cube(at=(7.3, 15.1, 22.7), w=30.0):
+    """A 30 mm cube with three grooves 0.6 mm wide and 1 mm deep around each axis: in any axis orientation
+    each of the three grooves around the vertical axis has a ceiling that needs support, and one plane
+    through a groove frees it (its halves stand on the cut face)."""
+    box = trimesh.creation.box(extents=[w, w, w])
+    box.apply_translation([0.0, 0.0, w / 2])
+    rings = []
+    for axis in range(3):
+        for c in at:
+            outer, inner = np.full(3, w + 2.0), np.full(3, w - 2.0)
+            outer[axis], inner[axis] = 0.6, 0.601
+            ring = trimesh.boolean.difference([trimesh.creation.box(extents=outer), trimesh.creation.box(extents=inner)],
+                                              engine="manifold")
+            shift = np.array([0.0, 0.0, w / 2])
+            shift[axis] = c - (w / 2 if axis < 2 else 0.0)
+            ring.apply_translation(shift)
+            rings.append(ring)
+    return trimesh.boolean.difference([box, *rings], engine="manifold")
+
+
+def test_one_plane_per_groove_the_tree_finds_all_three():
+    from slicerplug.app import slope_params
+    from slicerplug.decompose.pipeline import Params, decompose
+    from slicerplug.result.ranking import rank_result
+    from slicerplug.result.summary import result_from_decomposition
+
+    mesh = _grooved_cube()
+    assert mesh.is_volume
+    params = slope_params(Params(samples=3000, max_parts=6, time_limit_s=2, bsp=False), 3)
+    decomp = decompose(shape_from_mesh(mesh), params)
+    found = costcuts.costed_cuts(decomp, mesh)
+    assert [s.source for s in found] == ["planar_cut", "cut_pair", "cut_tree"]
+    whole = next(s for s in decomp.alternatives if s.part_count == 1)
+    result = rank_result(result_from_decomposition(replace(decomp, alternatives=[whole, *found], best=whole),
+                                                   params=params), mesh, jobs=1)
+    by = {a.source: a for a in result.alternatives}
+    w = by["cut_tree"].cost["whole"]["support_volume_mm3"]
+    assert w > 1000.0  # nine groove ceilings, three of them in any orientation
+    # each plane frees one groove: about 1/3, 2/3 and all of the support saved, in the exported parts
+    assert by["planar_cut"].estimated_saving == pytest.approx(1 / 3, abs=0.1)
+    assert by["cut_pair"].estimated_saving == pytest.approx(2 / 3, abs=0.1)
+    assert by["cut_tree"].estimated_saving > 0.97
+    assert by["cut_tree"].part_count == 4
+    assert result.best is by["cut_tree"]
+
+
+def test_a_part_count_limit_under_two_is_refused():
+    with pytest.raises(ValueError, match="max_parts"):
+        costcuts.costed_cuts(None, None, max_parts=1)
