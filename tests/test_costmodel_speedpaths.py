@@ -253,3 +253,20 @@ def test_row_spans_hold_every_inside_pixel():
         assert len(results[0][0]) > 0
         for a, b in zip(*results):
             assert np.array_equal(a, b)
+
+
+def test_support_volume_is_the_estimates_support():
+    """costmodel.support_volume skips the material and the time, not a bit of the support."""
+    import trimesh
+
+    import costmodel
+
+    cap = trimesh.creation.cylinder(radius=9.0, height=3.0)
+    cap.apply_translation([0.0, 0.0, 12.0])
+    stem = trimesh.creation.cylinder(radius=3.0, height=12.0)
+    stem.apply_translation([0.0, 0.0, 6.0])
+    mesh = trimesh.boolean.union([cap, stem], engine="manifold")  # a mushroom: its cap's underside needs support
+    for up in ((0.0, 0.0, 1.0), (0.0, 0.0, -1.0), (0.6, 0.0, 0.8), (1.0, 0.0, 0.0)):
+        full = costmodel.estimate(mesh, "prusa-mk4-pla", up=up).support_volume_mm3
+        assert costmodel.support_volume(mesh, "prusa-mk4-pla", up=up) == full
+    assert costmodel.support_volume(mesh, "prusa-mk4-pla", up=(0.0, 0.0, 1.0)) > 100.0
