@@ -208,13 +208,12 @@ def write_result(decomp: Decomposition, out_dir: str | Path, *, params: Params, 
         from .decompose.alternatives import pareto_alternatives
 
         kept = pareto_alternatives(decomp)  # only these are worth cutting and costing
-        from .result.costcuts import MAX_PARTS, costed_cuts
+        from .result.costcuts import costed_cuts
 
         t_cuts = time.perf_counter()
         seed = next((s for s in kept if s.source == "planar_cut"), None)  # the engine's best cut, split further
-        tree_parts = min(MAX_PARTS, params.max_parts)
-        costed = (costed_cuts(decomp, shape.mesh, profile, seed=seed, max_parts=tree_parts, progress=progress)
-                  if tree_parts >= 2 else [])  # small models only
+        costed = (costed_cuts(decomp, shape.mesh, profile, seed=seed, max_parts=params.max_parts, progress=progress)
+                  if params.max_parts >= 2 else [])  # models of moderate size only
         decomp = replace(decomp, alternatives=kept + costed, best=kept[0],
                          timing_s={**decomp.timing_s, "cost_cuts": round(time.perf_counter() - t_cuts, 4)},
                          counts={**decomp.counts, "cost_cuts": len(costed)})

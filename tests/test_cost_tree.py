@@ -17,16 +17,19 @@ class _StubTree(_Tree):
     def __init__(self, splits):
         self.splits, self.searched, self.planes, self.prof = splits, [], [], None
 
-    def best_split(self, leaf, normals):
+    def best_split(self, leaf, normals, *, max_bodies=64):
         self.searched.append(leaf.mask)
         sides = self.splits.get(leaf.mask)
         if sides is None:
             return None
-        return _Split(plane=0, sides=tuple(_leaf(f"{leaf.mask}{k}", s) for k, s in enumerate(sides)))
+        sides = [s if isinstance(s, tuple) else (s, 1) for s in sides]  # (support, bodies)
+        if sum(b for _, b in sides) > max_bodies:
+            return None
+        return _Split(plane=0, sides=tuple(_leaf(f"{leaf.mask}{k}", s, b) for k, (s, b) in enumerate(sides)))
 
 
-def _leaf(name, support):
-    return _Leaf(solid=None, mask=name, support_mm3=float(support), ups=[np.array([0.0, 0.0, 1.0])])
+def _leaf(name, support, bodies=1):
+    return _Leaf(solid=None, mask=name, support_mm3=float(support), ups=[np.array([0.0, 0.0, 1.0])], bodies=bodies)
 
 
 def test_growth_takes_the_largest_gain_and_searches_only_leaves_that_could_beat_it():
@@ -46,6 +49,20 @@ def test_growth_stops_at_max_parts():
     tree = _StubTree(splits)
     states = tree.grow([_leaf("r", np.inf)], [], max_parts=3)
     assert [len(s) for s in states] == [2, 3]
+
+
+def test_growth_keeps_the_solid_bodies_within_twice_the_leaves():
+    # a plane through a knot: r0's best split leaves 9 bodies; with 3 leaves at most 6 bodies may be printed
+    tree = _StubTree({"r": (60.0, 40.0), "r0": ((0.0, 5), (0.0, 4)), "r1": (0.0, 0.0)})
+    states = tree.grow([_leaf("r", np.inf)], [], max_parts=3)
+    assert [[leaf.mask for leaf in s] for s in states] == [["r0", "r1"], ["r0", "r10", "r11"]]
+
+
+def test_the_search_raster_coarsens_only_above_its_budget():
+    from costmodel.mesh.cost import PIXEL_MM
+
+    assert costcuts._search_pixel_mm(costcuts.SEARCH_VOXELS) is None
+    assert costcuts._search_pixel_mm(4 * costcuts.SEARCH_VOXELS) == pytest.approx(2 * PIXEL_MM)
 
 
 def _grooved_cube(at=(7.3, 15.1, 22.7), w=30.0):

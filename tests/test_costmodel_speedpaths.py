@@ -270,3 +270,7 @@ def test_support_volume_is_the_estimates_support():
         full = costmodel.estimate(mesh, "prusa-mk4-pla", up=up).support_volume_mm3
         assert costmodel.support_volume(mesh, "prusa-mk4-pla", up=up) == full
     assert costmodel.support_volume(mesh, "prusa-mk4-pla", up=(0.0, 0.0, 1.0)) > 100.0
+    coarse = costmodel.support_volume(mesh, "prusa-mk4-pla", up=(0.0, 0.0, 1.0), pixel_mm=0.5)
+    assert coarse == pytest.approx(costmodel.support_volume(mesh, "prusa-mk4-pla", up=(0.0, 0.0, 1.0)), rel=0.15)
+    with pytest.raises(ValueError, match="pixel_mm"):
+        costmodel.support_volume(mesh, "prusa-mk4-pla", up=(0.0, 0.0, 1.0), pixel_mm=0.0)

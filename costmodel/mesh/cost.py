@@ -186,18 +186,25 @@ def estimate(mesh, profile=None, *, up=None) -> PrintCost:
     return dataclasses.replace(best, candidates=cands)
 
 
-def support_volume(mesh, profile=None, *, up) -> float:
+def support_volume(mesh, profile=None, *, up, pixel_mm: float | None = None) -> float:
     """Support plastic (mm³) of ``mesh`` printed along ``up`` (input frame): exactly
     ``estimate(mesh, profile, up=up).support_volume_mm3``, without the model material and the time
-    (about 30 % of an estimate), for searches that compare many orientations or cuts by support first."""
+    (about 30 % of an estimate), for searches that compare many orientations or cuts by support first.
+
+    pixel_mm : a coarser raster pitch than :data:`PIXEL_MM` (never finer than the estimate's own) for a
+        faster, rougher answer; None: the estimate's."""
     v, f = _mesh_arrays(mesh)
     prof = _as_profile(profile)
-    raster = _layers(v, f, prof, tuple(float(x) for x in np.asarray(up, dtype=float).reshape(3)))[4]
+    if pixel_mm is not None and not (np.isfinite(pixel_mm) and pixel_mm > 0):
+        raise ValueError(f"pixel_mm must be a positive number of mm, got {pixel_mm!r}")
+    raster = _layers(v, f, prof, tuple(float(x) for x in np.asarray(up, dtype=float).reshape(3)),
+                     pixel_mm=pixel_mm)[4]
     return float(estimate_support(raster, prof).total_volume_mm3)
 
 
-def _layers(v, f, prof: PrinterProfile, up):
-    """(unit up, placed vertices, layer tops, layer mids, LayerRaster) of one orientation."""
+def _layers(v, f, prof: PrinterProfile, up, *, pixel_mm: float | None = None):
+    """(unit up, placed vertices, layer tops, layer mids, LayerRaster) of one orientation (``pixel_mm``: a
+    coarser pitch, see :func:`support_volume`)."""
     norm = float(np.linalg.norm(up))
     if not np.isfinite(norm) or norm == 0:
         raise ValueError(f"up must be a non-zero 3-vector, got {up!r}")
@@ -209,7 +216,7 @@ def _layers(v, f, prof: PrinterProfile, up):
     top, mid, th = layer_heights(height, layer_height_mm=prof.layer_height_mm,
                                  first_layer_height_mm=prof.first_layer_height_mm)
     ext = np.ptp(pv[:, :2], axis=0) + 4 * PIXEL_MM
-    pixel = max(PIXEL_MM, float(np.sqrt(ext[0] * ext[1] * len(mid) / VOXEL_BUDGET)))
+    pixel = max(PIXEL_MM, float(np.sqrt(ext[0] * ext[1] * len(mid) / VOXEL_BUDGET)), pixel_mm or 0.0)
     raster = rasterize_layers(pv, f, mid, pixel_mm=pixel, threshold_deg=prof.effective_threshold_deg, thickness=th)
     return up, pv, top, mid, raster
 

@@ -1,4 +1,4 @@
-"""Cuts scored by the cost model itself: a greedy tree of exact planes, on models small enough (issue 14).
+"""Cuts scored by the cost model itself: a greedy tree of exact planes, on models of moderate size (issue 14).
 
 The engine's planar cuts (:mod:`slicerplug.decompose.planarcut`) and BSP covers are found on the voxels:
 ~10 k samples, a pitch of about 1 mm on a small model. Features finer than that (an engraved letter 1 mm
@@ -6,9 +6,11 @@ deep, the rim of a 2 mm plate, a lip leaning out 0.3 mm above the bed) are invis
 removes their support is never offered: on the 20 mm xyz cube every voxel cut ties at zero while the cost
 model (0.25 mm pixels) tells a 100 % saving from none.
 
-For a small model (the whole's cost-model raster under :data:`MAX_VOXELS`) this module does what a person
-with a slicer would, greedily (a best-first BSP as in Chopper, Luo et al. 2012, scored by the cost model
-instead of a proxy). Not in the paper.
+For a model of moderate size (the whole's cost-model raster under :data:`MAX_VOXELS`, at most
+:data:`MAX_TRIANGLES` triangles; above :data:`SEARCH_VOXELS` the search costs sides on a coarser raster,
+the ranking then costs the exported parts exactly) this module does what a person with a slicer would,
+greedily (a best-first BSP as in Chopper, Luo et al. 2012, scored by the cost model instead of a proxy).
+Not in the paper.
 
 - A *leaf* is a solid (exact, input frame) with its samples, the up it prints best along and its support.
 - The best *split* of a leaf: every plane normal to an axis (and to the seed's cut, below) at
@@ -37,11 +39,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 FRACTIONS = (0.1, 0.23, 0.37, 0.5, 0.63, 0.77, 0.9)  # plane heights, as a share of the extent cut
-MAX_VOXELS = 2.5e6  # cost-model raster voxels of the whole up to which the tree is searched
+MAX_VOXELS = 8e6  # cost-model raster voxels of the whole up to which the tree is searched
+SEARCH_VOXELS = 2.5e6  # above this the search costs sides on a coarser raster (the ranking's stays exact)
+MAX_TRIANGLES = 40_000  # and up to this many input triangles (each cut and raster scans them all)
 MIN_SHARE = 0.02  # a side under this share of the volume is no part
-MAX_PARTS = 6  # leaves of a tree ("a few parts")
+MAX_PARTS = 6  # leaves of a tree ("a few parts"; their solid pieces may be more, up to --max-parts)
 MIN_GAIN_SHARE = 0.01  # a split must remove this share of the first cut's support (and MIN_GAIN_MM3)
 MIN_GAIN_MM3 = 0.5
+MAX_BODIES_PER_PART = 2  # a tree of k leaves may hold up to 2k solid bodies (a cut through legs: several)
 MAX_SPLITS_TRIED = 10  # leaves whose best split is searched, per seed (~84-126 estimates each)
 MIN_SAMPLES = 4  # a side with fewer engine samples cannot be labelled
 
@@ -61,6 +66,7 @@ class _Leaf:
     ups: list  # (3,) arrays tied on the least support, in preference order
     mesh: object = field(default=None, repr=False)  # trimesh of ``solid``
     path: tuple = ()
+    bodies: int = 1  # solid bodies (parts to print)
     split: object = field(default=None, repr=False)
     _time_s: float | None = field(default=None, repr=False)
 
@@ -72,9 +78,9 @@ class _Leaf:
             return
         from .ranking import cheapest_up
 
-        cost, i = cheapest_up(self.mesh, prof, self.ups)
+        cost, i = cheapest_up(self.mesh, prof, self.ups)  # the ups are tied on the search's support
         self.ups = [self.ups[i]]
-        self.support_mm3, self._time_s = float(cost.support_volume_mm3), float(cost.time_s)
+        self._time_s = float(cost.time_s)
 
     def up(self, prof) -> np.ndarray | None:
         self.resolve(prof)
@@ -98,15 +104,18 @@ class _Split:
         return round(self.support_mm3, 1), sum(s.time_s(prof) for s in self.sides)
 
 
-def costed_cuts(decomp, mesh, profile=None, *, seed=None, max_parts: int = MAX_PARTS, progress=None) -> list:
+def costed_cuts(decomp, mesh, profile=None, *, seed=None, max_parts: int = 8, progress=None) -> list:
     """The states of the cost model's cut trees as solutions on ``decomp``'s samples (2 parts or more, see
     the module docstring); none for a 2D run or a model over :data:`MAX_VOXELS`.
 
     decomp : the engine's :class:`~slicerplug.decompose.sampling.Decomposition` (3D); mesh : the input mesh
-    (input frame); profile : a PrinterProfile, a shipped name or a path (None: the default)
+    (input frame); profile : a PrinterProfile, a shipped name or a path (None: the default); none either
+    for a mesh of more than :data:`MAX_TRIANGLES` triangles
     seed : a ``planar_cut`` :class:`~slicerplug.decompose.solutions.Solution` of the engine whose sides are
         split further (None: the whole model only)
-    max_parts : leaves per tree (2..64); progress : a Reporter, told the stage when the search runs
+    max_parts : the most parts a solution may have (2..64; the pipeline's ``--max-parts``); a tree grows to
+        ``min(MAX_PARTS, max_parts)`` leaves, whose sides may hold more solid pieces (table legs)
+    progress : a Reporter, told the stage when the search runs
     """
     from costmodel.profiles import load_profile
 
@@ -117,21 +126,31 @@ def costed_cuts(decomp, mesh, profile=None, *, seed=None, max_parts: int = MAX_P
     if decomp.grid.dim != 3:
         return []
     prof = load_profile(profile)  # a PrinterProfile passes through
-    if whole_voxels(mesh, prof) > MAX_VOXELS:
+    if whole_voxels(mesh, prof) > MAX_VOXELS or len(mesh.faces) > MAX_TRIANGLES:
         return []
     if progress is not None:
         progress.stage("cuts costed by the cost model")
-    return _costed_impl(decomp, mesh, prof, seed, int(max_parts))
+    return _costed_impl(decomp, mesh, prof, seed, int(max_parts), _search_pixel_mm(whole_voxels(mesh, prof)))
 
 
-def _costed_impl(decomp, mesh, prof, seed, max_parts: int) -> list:
+def _search_pixel_mm(voxels: float) -> float | None:
+    """The raster pitch (mm) the search costs sides on: the cost model's own up to :data:`SEARCH_VOXELS`
+    (None), above it grown so that the whole's raster would hold about that many voxels."""
+    from costmodel.mesh.cost import PIXEL_MM
+
+    return None if voxels <= SEARCH_VOXELS else PIXEL_MM * float(np.sqrt(voxels / SEARCH_VOXELS))
+
+
+def _costed_impl(decomp, mesh, prof, seed, max_parts: int, pixel_mm: float | None = None) -> list:
     from ..decompose.solutions import _plane_solution
     from ..parts.cutting import to_manifold
 
-    tree = _Tree(decomp, to_manifold(mesh), prof, mesh)
+    tree = _Tree(decomp, to_manifold(mesh), prof, mesh, pixel_mm=pixel_mm)
     axes = list(np.eye(3))
-    root = _Leaf(solid=tree.solid, mask=np.ones(decomp.grid.n, dtype=bool), support_mm3=np.inf, ups=[])
-    states = tree.grow([root], axes, max_parts=max_parts)
+    root = _Leaf(solid=tree.solid, mask=np.ones(decomp.grid.n, dtype=bool), support_mm3=np.inf, ups=[],
+                 bodies=len(tree.solid.decompose()))
+    leaves = min(MAX_PARTS, max_parts)
+    states = tree.grow([root], axes, max_parts=leaves)
     seeded = []
     if seed is not None and seed.planes:
         first = states[0] if states else None
@@ -140,7 +159,7 @@ def _costed_impl(decomp, mesh, prof, seed, max_parts: int) -> list:
                                                                    tree.planes[first[0].path[0][0]], tree.pitch)):
             normal = tree.planes[start[0].path[0][0]].normal
             extra = [] if np.isclose(np.abs(normal).max(), 1.0) else [normal]
-            seeded = tree.grow(start, axes + extra, max_parts=max_parts, min_gain_of=start)[1:]
+            seeded = tree.grow(start, axes + extra, max_parts=leaves, min_gain_of=start)[1:]
     grid = decomp.grid
     cell_vol = grid.pitch ** 3
     kw = dict(whole_waste=decomp.whole_waste / cell_vol, cell_vol=cell_vol, grids=decomp.grids)
@@ -173,10 +192,10 @@ def _same_plane(a, b, pitch: float) -> bool:
 class _Tree:
     """The planes cut so far and the cost model's verdict on each side; the split search and the greedy growth."""
 
-    def __init__(self, decomp, solid, prof, mesh):
+    def __init__(self, decomp, solid, prof, mesh, *, pixel_mm: float | None = None):
         from ..parts.snapping import FaceSnapper
 
-        self.solid, self.prof = solid, prof
+        self.solid, self.prof, self.pixel_mm = solid, prof, pixel_mm
         self.volume = float(solid.volume())
         self.x = decomp.grid.samples
         self.pitch = float(decomp.grid.pitch)
@@ -192,25 +211,32 @@ class _Tree:
         return len(self.planes) - 1
 
     def grow(self, leaves: list, normals: list, *, max_parts: int, min_gain_of=None) -> list:
-        """States (lists of leaves) after each greedy split of ``leaves``; the first split of a lone root is
-        taken whatever it gains. min_gain_of : leaves whose support sets the gain threshold (None: the
-        first state's)."""
+        """States (lists of leaves) after each greedy split of ``leaves``, up to ``max_parts`` leaves holding
+        at most :data:`MAX_BODIES_PER_PART` x ``max_parts`` solid bodies (a plane through a coil or a knot
+        leaves many on a side; each is one more thing to glue); the first split of a lone root is taken
+        whatever it gains. min_gain_of : leaves whose support sets the gain threshold (None: the first
+        state's)."""
         states = [list(leaves)]
         tried = 0
         floor = None if min_gain_of is None else self._min_gain(min_gain_of)
         while len(states[-1]) < max_parts:
             cur = states[-1]
-            best = max((leaf.support_mm3 - leaf.split.support_mm3 for leaf in cur if leaf.split), default=-np.inf)
+            room = MAX_BODIES_PER_PART * max_parts - sum(leaf.bodies for leaf in cur)  # bodies a split may add
+
+            def fits(leaf):
+                return leaf.split and sum(s.bodies for s in leaf.split.sides) - leaf.bodies <= room
+
+            best = max((leaf.support_mm3 - leaf.split.support_mm3 for leaf in cur if fits(leaf)), default=-np.inf)
             # a split gains at most its leaf's support: leaves are searched, most support first, only while
             # one could still beat the best gain known and the floor
             for leaf in sorted((leaf for leaf in cur if leaf.split is None), key=lambda leaf: -leaf.support_mm3):
-                if leaf.support_mm3 <= max(0.05, floor or 0.0, best) or tried >= MAX_SPLITS_TRIED:
+                if leaf.support_mm3 <= max(0.05, floor or 0.0, best) or tried >= MAX_SPLITS_TRIED or room < 1:
                     break
-                leaf.split = self.best_split(leaf, normals) or False
+                leaf.split = self.best_split(leaf, normals, max_bodies=leaf.bodies + room) or False
                 tried += 1
-                if leaf.split:
+                if fits(leaf):
                     best = max(best, leaf.support_mm3 - leaf.split.support_mm3)
-            gains = [(leaf.support_mm3 - leaf.split.support_mm3, -i) for i, leaf in enumerate(cur) if leaf.split]
+            gains = [(leaf.support_mm3 - leaf.split.support_mm3, -i) for i, leaf in enumerate(cur) if fits(leaf)]
             if not gains:
                 break
             gain, neg_i = max(gains)
@@ -226,10 +252,10 @@ class _Tree:
     def _min_gain(leaves) -> float:
         return max(MIN_GAIN_MM3, MIN_GAIN_SHARE * sum(leaf.support_mm3 for leaf in leaves))
 
-    def best_split(self, leaf: _Leaf, normals: list) -> _Split | None:
+    def best_split(self, leaf: _Leaf, normals: list, *, max_bodies: int = 64) -> _Split | None:
         """The plane among ``normals`` x :data:`FRACTIONS` of ``leaf``'s extent whose sides need the least
         support (to 0.1 mm³; then the least time); None when no plane leaves two sides of
-        :data:`MIN_SHARE` of the volume."""
+        :data:`MIN_SHARE` of the volume with at most ``max_bodies`` solid bodies between them."""
         from ..geometry.manifold import arrays
 
         verts, _ = arrays(leaf.solid)
@@ -244,6 +270,9 @@ class _Tree:
                 above, below = leaf.solid.split_by_plane(tuple(float(v) for v in n), float(self.snap.offset(n, off)))
                 if min(above.volume(), below.volume()) < MIN_SHARE * self.volume:
                     continue
+                bodies = (len(below.decompose()), len(above.decompose()))
+                if sum(bodies) > max_bodies:
+                    continue
                 up_side = h_x[:, q] > off
                 masks = (leaf.mask & ~up_side, leaf.mask & up_side)
                 if min(int(m.sum()) for m in masks) < MIN_SAMPLES:
@@ -254,7 +283,7 @@ class _Tree:
                     ups = [face_down, -face_down]  # on its cut face, upside down, as its leaf printed
                     if parent_up is not None and abs(float(parent_up @ face_down)) < 0.999:
                         ups.append(parent_up)
-                    sides.append(self._side(solid, m, ups, leaf.path + ((j, k),)))
+                    sides.append(self._side(solid, m, ups, leaf.path + ((j, k),), bodies=bodies[k]))
                     if round(sides[0].support_mm3, 1) > least:
                         break  # one side alone needs more support than the best pair: no better
                 if len(sides) == 2:
@@ -277,7 +306,7 @@ class _Tree:
             offs = [first + self.pitch * (np.round((o - first) / self.pitch - 0.5) + 0.5) for o in offs]
         return sorted({float(o) for o in offs})
 
-    def _side(self, solid, mask, ups, path) -> _Leaf:
+    def _side(self, solid, mask, ups, path, *, bodies: int = 1) -> _Leaf:
         """A side costed along each of ``ups`` by its support alone (the fastest of the tied ups is chosen
         when needed, :meth:`_Leaf.resolve`)."""
         import costmodel
@@ -285,11 +314,11 @@ class _Tree:
         from ..parts.cutting import to_trimesh
 
         mesh = to_trimesh(solid)
-        sup = [costmodel.support_volume(mesh, self.prof, up=u) for u in ups]
+        sup = [costmodel.support_volume(mesh, self.prof, up=u, pixel_mm=self.pixel_mm) for u in ups]
         least = min(round(v, 1) for v in sup)
         tied = [i for i, v in enumerate(sup) if round(v, 1) == least]
         return _Leaf(solid=solid, mask=mask, support_mm3=float(sup[tied[0]]),
-                     ups=[np.asarray(ups[i], dtype=float) for i in tied], mesh=mesh, path=path)
+                     ups=[np.asarray(ups[i], dtype=float) for i in tied], mesh=mesh, path=path, bodies=bodies)
 
     def seed_leaves(self, seed) -> list | None:
         """The two sides of the engine's planar cut ``seed`` (one plane: its first interface), each costed
@@ -309,5 +338,5 @@ class _Tree:
         for k, (s, m) in enumerate(((below, ~up_side), (above, up_side))):
             share = [int((p.mask & m).sum()) for p in seed.parts]
             up = np.asarray(seed.parts[int(np.argmax(share))].up, dtype=float)
-            out.append(self._side(s, m, [up, -up], ((pid, k),)))
+            out.append(self._side(s, m, [up, -up], ((pid, k),), bodies=len(s.decompose())))
         return out
