@@ -4,11 +4,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-import trimesh
 
 from slicerplug.input.shape import shape_from_mesh
 from slicerplug.result import costcuts
 from slicerplug.result.costcuts import _Leaf, _Split, _Tree
+from slicerplug.testing.synthetic import grooved_box
 
 
 class _StubTree(_Tree):
@@ -65,41 +65,34 @@ def test_the_search_raster_coarsens_only_above_its_budget():
     assert costcuts._search_pixel_mm(4 * costcuts.SEARCH_VOXELS) == pytest.approx(2 * PIXEL_MM)
 
 
-def _grooved_cube(at=(7.3, 15.1, 22.7), w=30.0):
-    """A 30 mm cube with three grooves 0.6 mm wide and 1 mm deep around each axis: in any axis orientation
-    each of the three grooves around the vertical axis has a ceiling that needs support, and one plane
-    through a groove frees it (its halves stand on the cut face)."""
-    box = trimesh.creation.box(extents=[w, w, w])
-    box.apply_translation([0.0, 0.0, w / 2])
-    rings = []
-    for axis in range(3):
-        for c in at:
-            outer, inner = np.full(3, w + 2.0), np.full(3, w - 2.0)
-            outer[axis], inner[axis] = 0.6, 0.601
-            ring = trimesh.boolean.difference([trimesh.creation.box(extents=outer), trimesh.creation.box(extents=inner)],
-                                              engine="manifold")
-            shift = np.array([0.0, 0.0, w / 2])
-            shift[axis] = c - (w / 2 if axis < 2 else 0.0)
-            ring.apply_translation(shift)
-            rings.append(ring)
-    return trimesh.boolean.difference([box, *rings], engine="manifold")
+def _grooved_cube(at=(7.3, 15.1, 22.7)):
+    """A 30 mm cube with three grooves around each axis: in any axis orientation each of the three grooves
+    around the vertical axis has a ceiling that needs support, and one plane through a groove frees it
+    (its halves stand on the cut face)."""
+    return grooved_box(30.0, [(axis, c - (15.0 if axis < 2 else 0.0)) for axis in range(3) for c in at])
 
 
-def test_one_plane_per_groove_the_tree_finds_all_three():
+def ranked_costed_cuts(mesh, *, max_parts: int):
+    """``mesh`` decomposed at 3000 samples (no BSP), its costed cuts, and the Result ranking them against
+    the whole: (costed solutions, ranked Result)."""
     from slicerplug.app import slope_params
     from slicerplug.decompose.pipeline import Params, decompose
     from slicerplug.result.ranking import rank_result
     from slicerplug.result.summary import result_from_decomposition
 
-    mesh = _grooved_cube()
     assert mesh.is_volume
-    params = slope_params(Params(samples=3000, max_parts=6, time_limit_s=2, bsp=False), 3)
+    params = slope_params(Params(samples=3000, max_parts=max_parts, time_limit_s=2, bsp=False), 3)
     decomp = decompose(shape_from_mesh(mesh), params)
-    found = costcuts.costed_cuts(decomp, mesh)
-    assert [s.source for s in found] == ["planar_cut", "cut_pair", "cut_tree"]
+    found = costcuts.costed_cuts(decomp, mesh, max_parts=max_parts)
     whole = next(s for s in decomp.alternatives if s.part_count == 1)
     result = rank_result(result_from_decomposition(replace(decomp, alternatives=[whole, *found], best=whole),
                                                    params=params), mesh, jobs=1)
+    return found, result
+
+
+def test_one_plane_per_groove_the_tree_finds_all_three():
+    found, result = ranked_costed_cuts(_grooved_cube(), max_parts=6)
+    assert [s.source for s in found] == ["planar_cut", "cut_pair", "cut_tree"]
     by = {a.source: a for a in result.alternatives}
     w = by["cut_tree"].cost["whole"]["support_volume_mm3"]
     assert w > 1000.0  # nine groove ceilings, three of them in any orientation

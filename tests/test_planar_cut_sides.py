@@ -138,40 +138,16 @@ def _grooved_box() -> trimesh.Trimesh:
     however the box is turned one groove is horizontal and its ceiling needs a ring of support. Upright and
     cut at the top of the z groove, the lower part ends in a step and the other grooves stand vertical:
     support-free."""
-    box = trimesh.creation.box(extents=[20.0, 20.0, 20.0])
-    box.apply_translation([0.0, 0.0, 10.0])
-    rings = []
-    for axis, at in ((2, 12.3), (0, 4.3), (1, -3.7)):
-        outer = np.full(3, 22.0)
-        inner = np.full(3, 18.0)
-        outer[axis] = inner[axis] = 0.6
-        ring = trimesh.boolean.difference([trimesh.creation.box(extents=outer), trimesh.creation.box(extents=inner)],
-                                          engine="manifold")
-        shift = np.array([0.0, 0.0, 10.0])
-        shift[axis] = at
-        ring.apply_translation(shift)
-        rings.append(ring)
-    return trimesh.boolean.difference([box, *rings], engine="manifold")
+    from slicerplug.testing.synthetic import grooved_box
+
+    return grooved_box(20.0, ((2, 12.3), (0, 4.3), (1, -3.7)))
 
 
 def test_the_cost_model_finds_the_cut_the_voxels_cannot_see():
-    from dataclasses import replace
+    from test_cost_tree import ranked_costed_cuts
 
-    from slicerplug.app import slope_params
-    from slicerplug.decompose.pipeline import Params, decompose
-    from slicerplug.result.costcuts import costed_cuts
-    from slicerplug.result.ranking import rank_result
-    from slicerplug.result.summary import result_from_decomposition
-
-    mesh = _grooved_box()
-    assert mesh.is_volume
-    params = slope_params(Params(samples=3000, max_parts=3, time_limit_s=2, bsp=False), 3)
-    decomp = decompose(shape_from_mesh(mesh), params)
-    whole = next(s for s in decomp.alternatives if s.part_count == 1)
-    found = costed_cuts(decomp, mesh)
+    found, result = ranked_costed_cuts(_grooved_box(), max_parts=3)
     assert [s.source for s in found][:1] == ["planar_cut"]
-    result = rank_result(result_from_decomposition(replace(decomp, alternatives=[whole, *found], best=whole),
-                                                   params=params), mesh, jobs=1)
     cut = next(a for a in result.alternatives if a.source == "planar_cut")
     assert cut.cost["whole"]["support_volume_mm3"] > 20.0  # the groove's ceiling, printed whole
     assert cut.cost["totals"]["support_volume_mm3"] < 1.0  # the exported parts: what was costed is printed

@@ -28,7 +28,7 @@ import trimesh
 
 from slicerplug.testing.pymeval import best_pyramidality, candidate_ups, coverage_and_overlap, pyramidal_measures, pyramidality
 
-__all__ = ["GroundTruth", "FAMILIES_2D", "FAMILIES_3D", "generate", "random_2pd", "mushroom_mesh", "cube_mesh",
+__all__ = ["GroundTruth", "FAMILIES_2D", "FAMILIES_3D", "generate", "random_2pd", "mushroom_mesh", "cube_mesh", "grooved_box",
            "pyramidality", "pyramidal_measures", "best_pyramidality", "candidate_ups", "coverage_and_overlap",
            "random_rotation"]
 
@@ -390,3 +390,25 @@ def cube_mesh(size_mm: float = 20.0, *, center=None) -> trimesh.Trimesh:
     mesh = trimesh.creation.box(extents=(size_mm, size_mm, size_mm))
     offset = np.asarray(center, dtype=float) if center is not None else np.full(3, size_mm / 2)
     return mesh.apply_translation(offset)
+
+
+def grooved_box(size_mm: float, grooves, *, width_mm: float = 0.6, depth_mm: float = 1.0) -> trimesh.Trimesh:
+    """A cube of edge ``size_mm`` (base on z = 0, centred in x and y) with grooves ``width_mm`` wide and
+    ``depth_mm`` deep, each all round it: ``grooves`` ((axis, at), ...), the groove about ``axis`` (0, 1, 2)
+    centred on that coordinate at ``at`` mm. A horizontal groove's ceiling needs support; a vertical one
+    does not."""
+    if not size_mm > 2 * depth_mm:
+        raise ValueError(f"size_mm must exceed twice the groove depth, got {size_mm}")
+    box = trimesh.creation.box(extents=[size_mm, size_mm, size_mm])
+    box.apply_translation([0.0, 0.0, size_mm / 2])
+    rings = []
+    for axis, at in grooves:
+        outer, inner = np.full(3, size_mm + 2 * depth_mm), np.full(3, size_mm - 2 * depth_mm)
+        outer[axis] = inner[axis] = width_mm
+        ring = trimesh.boolean.difference([trimesh.creation.box(extents=outer), trimesh.creation.box(extents=inner)],
+                                          engine="manifold")
+        shift = np.array([0.0, 0.0, size_mm / 2])
+        shift[axis] = at
+        ring.apply_translation(shift)
+        rings.append(ring)
+    return trimesh.boolean.difference([box, *rings], engine="manifold")
