@@ -131,8 +131,8 @@ def planar_cuts(grid, ups, top: int, reach, grids) -> list:
 
 def cut_solution(grid, cut, *, whole_waste, cell_vol, grids) -> Solution:
     """A :class:`~.planarcut.PlanarCut` as a solution: below the plane (up ``cut.ups[0]``) and above it
-    (``cut.ups[1]``), each side one part per solid piece (:func:`_plane_solution`)."""
-    return _plane_solution(grid, cut.above.astype(np.int32), cut.ups, lambda a, b: cut, whole_waste=whole_waste,
+    (``cut.ups[1]``), each side one part per solid piece (:func:`plane_solution`)."""
+    return plane_solution(grid, cut.above.astype(np.int32), cut.ups, lambda a, b: cut, whole_waste=whole_waste,
                            cell_vol=cell_vol, grids=grids, source="planar_cut")
 
 
@@ -149,11 +149,11 @@ def cut_pair_solution(grid, pair: CutPair, *, whole_waste, cell_vol, grids) -> S
     """A :class:`~.planarcut.CutPair` as a solution (``source = "cut_pair"``): the half left whole and the
     two sides of the second cut, each one part per solid piece; interfaces on the two exact planes (the
     first between the half left whole and the rest, the second between its sides)."""
-    return _plane_solution(grid, pair.labels, pair.ups, lambda a, b: pair.second if {a, b} == {1, 2} else pair.first,
+    return plane_solution(grid, pair.labels, pair.ups, lambda a, b: pair.second if {a, b} == {1, 2} else pair.first,
                            whole_waste=whole_waste, cell_vol=cell_vol, grids=grids, source="cut_pair")
 
 
-def _plane_solution(grid, sides: np.ndarray, ups: np.ndarray, plane_of, *, whole_waste, cell_vol, grids,
+def plane_solution(grid, sides: np.ndarray, ups: np.ndarray, plane_of, *, whole_waste, cell_vol, grids,
                     source: str) -> Solution:
     """Samples split by exact planes into ``sides`` (n,) int, side i printed along ``ups[i]``, as a
     :class:`Solution` whose parts are the sides' solid pieces (:func:`.pieces.split_components`): the part

@@ -17,16 +17,16 @@ Not in the paper.
   :data:`FRACTIONS` of the leaf's extent, cut exactly; each side costed standing on its cut face, upside
   down and along the leaf's own up (:func:`~slicerplug.result.ranking.cheapest_up`); the plane whose two
   sides need the least support (then time) wins. Computed once per leaf.
-- Each step applies the split that removes the most support, until :data:`MAX_PARTS` leaves, or no split
-  removes :data:`MIN_GAIN_SHARE` of the first cut's support (and 0.5 mm³), or at most
-  :data:`MAX_SPLITS_TRIED` leaves were split.
+- Each step applies the split that removes the most support, until :data:`MAX_PARTS` leaves (holding at
+  most :data:`MAX_BODIES_PER_PART` times as many solid bodies), or no split removes :data:`MIN_GAIN_SHARE`
+  of the first cut's support (and 0.5 mm³), or :data:`MAX_SPLITS_TRIED` leaves were searched.
 - Two seeds. **The whole model**: its first split is always taken (the best single cut, ``planar_cut``),
   the next is the best pair (``cut_pair``), then ``cut_tree`` (three planes or more). **The engine's best
   planar cut**, whose plane can lie along any base direction (its normal joins the split normals): its
   sides are split further, each state from two planes on an alternative.
 
-Every state becomes a solution on the engine's samples (:func:`~slicerplug.decompose.solutions
-._plane_solution`: each side's solid pieces are parts; the interface between two sides lies on the plane of
+Every state becomes a solution on the engine's samples (:func:`~slicerplug.decompose.solutions.plane_solution`:
+each side's solid pieces are parts; the interface between two sides lies on the plane of
 their nearest common split). Axis planes are placed halfway between sample layers, where the export's
 label boundary puts them, and cut where the export snaps them (onto a flat face within a voxel), so what is
 costed here is what gets printed; the ranking then costs the exported parts again and weighs them against
@@ -47,7 +47,7 @@ MAX_PARTS = 6  # leaves of a tree ("a few parts"; their solid pieces may be more
 MIN_GAIN_SHARE = 0.01  # a split must remove this share of the first cut's support (and MIN_GAIN_MM3)
 MIN_GAIN_MM3 = 0.5
 MAX_BODIES_PER_PART = 2  # a tree of k leaves may hold up to 2k solid bodies (a cut through legs: several)
-MAX_SPLITS_TRIED = 10  # leaves whose best split is searched, per seed (~84-126 estimates each)
+MAX_SPLITS_TRIED = 10  # leaves whose best split is searched, per seed (up to 126 support costings each)
 MIN_SAMPLES = 4  # a side with fewer engine samples cannot be labelled
 
 
@@ -106,11 +106,11 @@ class _Split:
 
 def costed_cuts(decomp, mesh, profile=None, *, seed=None, max_parts: int = 8, progress=None) -> list:
     """The states of the cost model's cut trees as solutions on ``decomp``'s samples (2 parts or more, see
-    the module docstring); none for a 2D run or a model over :data:`MAX_VOXELS`.
+    the module docstring); none for a 2D run, a model over :data:`MAX_VOXELS` or a mesh of more than
+    :data:`MAX_TRIANGLES` triangles.
 
     decomp : the engine's :class:`~slicerplug.decompose.sampling.Decomposition` (3D); mesh : the input mesh
-    (input frame); profile : a PrinterProfile, a shipped name or a path (None: the default); none either
-    for a mesh of more than :data:`MAX_TRIANGLES` triangles
+    (input frame); profile : a PrinterProfile, a shipped name or a path (None: the default)
     seed : a ``planar_cut`` :class:`~slicerplug.decompose.solutions.Solution` of the engine whose sides are
         split further (None: the whole model only)
     max_parts : the most parts a solution may have (2..64; the pipeline's ``--max-parts``); a tree grows to
@@ -126,11 +126,12 @@ def costed_cuts(decomp, mesh, profile=None, *, seed=None, max_parts: int = 8, pr
     if decomp.grid.dim != 3:
         return []
     prof = load_profile(profile)  # a PrinterProfile passes through
-    if whole_voxels(mesh, prof) > MAX_VOXELS or len(mesh.faces) > MAX_TRIANGLES:
+    voxels = whole_voxels(mesh, prof)
+    if voxels > MAX_VOXELS or len(mesh.faces) > MAX_TRIANGLES:
         return []
     if progress is not None:
         progress.stage("cuts costed by the cost model")
-    return _costed_impl(decomp, mesh, prof, seed, int(max_parts), _search_pixel_mm(whole_voxels(mesh, prof)))
+    return _costed_impl(decomp, mesh, prof, seed, int(max_parts), _search_pixel_mm(voxels))
 
 
 def _search_pixel_mm(voxels: float) -> float | None:
@@ -142,7 +143,7 @@ def _search_pixel_mm(voxels: float) -> float | None:
 
 
 def _costed_impl(decomp, mesh, prof, seed, max_parts: int, pixel_mm: float | None = None) -> list:
-    from ..decompose.solutions import _plane_solution
+    from ..decompose.solutions import plane_solution
     from ..parts.cutting import to_manifold
 
     tree = _Tree(decomp, to_manifold(mesh), prof, mesh, pixel_mm=pixel_mm)
@@ -177,7 +178,7 @@ def _costed_impl(decomp, mesh, prof, seed, max_parts: int, pixel_mm: float | Non
             return tree.planes[pa[at][0]]
 
         source = {1: "planar_cut", 2: "cut_pair"}.get(len(used), "cut_tree")
-        sol = _plane_solution(grid, sides, ups, plane_of, source=source, **kw)
+        sol = plane_solution(grid, sides, ups, plane_of, source=source, **kw)
         if sol.part_count <= max_parts:
             out.append(sol)
     return out
