@@ -307,3 +307,41 @@ def test_prusaslicer_slices_plate_and_parts_need_no_support(tmp_path):
     gcode = out.read_text()
     assert ";TYPE:External perimeter" in gcode
     assert ";TYPE:Support material" not in gcode
+
+
+def _box_with_a_micro_edge(gap_mm: float) -> trimesh.Trimesh:
+    """A watertight 10 mm box at x, y ~ 100 mm whose first edge is split by a vertex ``gap_mm`` from its end:
+    closed in double precision; in an STL's float32 (a spacing of ~8 µm at 100 mm) the two coincide."""
+    box = trimesh.creation.box(extents=[10.0, 10.0, 10.0])
+    box.apply_translation([100.0, 100.0, 5.0])
+    v, f = box.vertices.copy(), box.faces.copy()
+    a, b = f[0][0], f[0][1]
+    p = v[a] + gap_mm * (v[b] - v[a]) / np.linalg.norm(v[b] - v[a])
+    v = np.vstack([v, p])
+    k = len(v) - 1
+    out = []
+    for tri in f:
+        tri = list(tri)
+        if a in tri and b in tri:  # split the triangle across the edge (a, b) at p
+            i, j = tri.index(a), tri.index(b)
+            t1, t2 = tri.copy(), tri.copy()
+            t1[j], t2[i] = k, k
+            out += [t1, t2]
+        else:
+            out.append(tri)
+    return trimesh.Trimesh(v, np.array(out), process=False)
+
+
+def test_a_part_that_single_precision_would_open_is_written_closed():
+    from slicerplug.parts.export import _as_written
+
+    pm = _box_with_a_micro_edge(1e-7)
+    assert pm.is_watertight
+    read = trimesh.Trimesh(pm.vertices.astype(np.float32).astype(np.float64), pm.faces, process=True)
+    assert not read.is_watertight  # what an STL reader would get
+    out, still_open = _as_written(pm, what="part 1")
+    assert not still_open
+    read = trimesh.Trimesh(out.vertices.astype(np.float32).astype(np.float64), out.faces, process=True)
+    assert read.is_watertight and out.volume == pytest.approx(1000.0, abs=1e-3)
+    ok = trimesh.creation.box(extents=[10.0, 10.0, 10.0])
+    assert _as_written(ok, what="part 2")[0] is ok  # a part that is closed in single precision stays as it is

@@ -141,6 +141,19 @@ def test_disjoint_bodies_are_kept_together(tmp_path):
     assert any("2 disjoint bodies" in n for n in shape.notes)
 
 
+def test_a_shell_enclosing_no_volume_is_dropped(tmp_path):
+    # a closed, consistently wound tetrahedron squashed flat (zero volume) beside a cube: nothing to print
+    flat = trimesh.Trimesh([[30, 0, 0], [31, 0, 0], [30, 1, 0], [30.5, 0.5, 0]],
+                           [[0, 2, 1], [0, 1, 3], [1, 2, 3], [2, 0, 3]], process=False)
+    path = tmp_path / "sliver.stl"
+    trimesh.util.concatenate([cube_mesh(10.0), flat]).export(path)
+    shape = load_shape(path)
+    assert shape.bodies == 1
+    assert shape.size == pytest.approx(1000.0)
+    assert len(shape.mesh.faces) == 12
+    assert any("1 shell enclosing no volume" in n for n in shape.notes)
+
+
 def test_hollow_body_keeps_its_cavity():
     outer = trimesh.creation.icosphere(subdivisions=3)
     inner = trimesh.creation.icosphere(subdivisions=3)

@@ -105,6 +105,8 @@ def _impl(vertices, faces, *, name, repair):
 
     bodies = 1
     if mesh.body_count > 1:
+        mesh = _drop_empty_shells(mesh, floor=_ZERO_VOLUME_FRACTION * diagonal**3, notes=notes)
+    if mesh.body_count > 1:
         mesh, bodies = _resolve_bodies(mesh, name=name, repair=repair, notes=notes)
     if bodies > 1:
         notes.append(f"{bodies} disjoint bodies: they are decomposed together")
@@ -283,6 +285,22 @@ def _components(mesh):
     np.minimum.at(lo, labels, tri.min(axis=1))
     np.maximum.at(hi, labels, tri.max(axis=1))
     return labels, volumes, lo, hi
+
+
+def _drop_empty_shells(mesh, *, floor: float, notes):
+    """``mesh`` without its closed shells that enclose no volume (|volume| <= ``floor``: a flat sliver, a
+    shell folded onto itself). Left in, such a shell is nothing to print, yet its coincident faces survive
+    the cuts as zero-length edges that leave an exported part open once written in single precision."""
+    labels, volumes, _, _ = _components(mesh)
+    empty = np.abs(volumes) <= floor
+    if not empty.any() or empty.all():
+        return mesh
+    mesh = mesh.copy()
+    mesh.update_faces(~empty[labels])
+    mesh.remove_unreferenced_vertices()
+    k = int(empty.sum())
+    notes.append(f"dropped {k} shell{'s' if k != 1 else ''} enclosing no volume")
+    return mesh
 
 
 def _resolve_bodies(mesh, *, name, repair, notes):

@@ -215,6 +215,10 @@ def _export_impl(mesh, labels, origin, pitch, ups, out_dir, kind, profile, plate
         pm.apply_translation((0.0, 0.0, -dz))
         if not pm.is_watertight:
             raise ExportError(f"part {i + 1} is not watertight after cutting")
+        pm, open_in_single = _as_written(pm, what=f"part {i + 1}")
+        if open_in_single:
+            warnings.append(f"part {i + 1}: vertices less than a micrometre apart coincide in the STL's single "
+                            "precision and leave edges of zero length (slicers repair such files on loading)")
         name = f"part_{i + 1:02d}.stl"
         if out_dir is not None:
             atomic_write_bytes(out_dir / name, pm.export(file_type="stl"))
@@ -238,6 +242,34 @@ def _export_impl(mesh, labels, origin, pitch, ups, out_dir, kind, profile, plate
     stats = {"fragments": cut.fragments, "cut_planes": len(cut.planes), "patches": len(cut.patches),
              "input_volume_mm3": total, "timing_s": {"cut": t_cut - t0, "total": time.perf_counter() - t0}}
     return ExportResult(parts, pins, plates, skipped, warnings, stats, len(cut.meshes), missing)
+
+
+SIMPLIFY_MM = (1e-3, 1e-2, 5e-2)  # tolerances tried, in turn, to collapse edges single precision would fold
+
+
+def _as_written(pm: trimesh.Trimesh, *, what: str) -> tuple[trimesh.Trimesh, bool]:
+    """``pm`` (watertight, float64) as a file will hold it: ``(mesh, still_open)``.
+
+    An STL stores float32 vertices, and a reader merges the ones that coincide there: two cut vertices a
+    fraction of a micrometre apart (a cut through the end of a sliver) become one, and the part read back has
+    edges of zero length. Such a part is simplified by manifold3d (edges collapsed within the first of
+    :data:`SIMPLIFY_MM` that closes it: the shape moves by at most 50 µm, a quarter of a layer, and flat faces
+    lose triangles); if none does, it is returned unchanged with ``still_open`` True."""
+    if _closed_in_single(pm):
+        return pm, False
+    from .cutting import to_manifold
+
+    solid = to_manifold(pm, what=what)
+    for tol in SIMPLIFY_MM:
+        out = to_trimesh(solid.simplify(tol))
+        if out.is_watertight and _closed_in_single(out):
+            return out, False
+    return pm, True
+
+
+def _closed_in_single(pm: trimesh.Trimesh) -> bool:
+    read = trimesh.Trimesh(np.asarray(pm.vertices, dtype=np.float32).astype(np.float64), pm.faces, process=True)
+    return bool(read.is_watertight)
 
 
 def _write_plates(parts, pins, profile, centre, out_dir, warnings) -> list[str]:
