@@ -345,3 +345,15 @@ def test_a_part_that_single_precision_would_open_is_written_closed():
     assert read.is_watertight and out.volume == pytest.approx(1000.0, abs=1e-3)
     ok = trimesh.creation.box(extents=[10.0, 10.0, 10.0])
     assert _as_written(ok, what="part 2")[0] is ok  # a part that is closed in single precision stays as it is
+
+
+def test_bodies_touching_at_an_edge_are_reported_not_simplified():
+    from slicerplug.parts.export import _as_written
+
+    a = trimesh.creation.box(extents=[10.0, 10.0, 10.0])
+    b = a.copy()
+    b.apply_translation([10.0, 10.0, 0.0])  # shares the vertical edge x = y = 5 with a
+    pm = trimesh.util.concatenate([a, b])  # two closed shells, their shared vertices kept apart
+    assert pm.is_watertight
+    out, still_open = _as_written(pm, what="part 1")
+    assert still_open and out is pm

@@ -254,9 +254,13 @@ def _as_written(pm: trimesh.Trimesh, *, what: str) -> tuple[trimesh.Trimesh, boo
     fraction of a micrometre apart (a cut through the end of a sliver) become one, and the part read back has
     edges of zero length. Such a part is simplified by manifold3d (edges collapsed within the first of
     :data:`SIMPLIFY_MM` that closes it: the shape moves by at most 50 µm, a quarter of a layer, and flat faces
-    lose triangles); if none does, it is returned unchanged with ``still_open`` True."""
+    lose triangles); if none does, or if the part was open at coincident vertices already (two bodies
+    touching along an edge), it is returned unchanged with ``still_open`` True."""
     if _closed_in_single(pm):
         return pm, False
+    v = np.asarray(pm.vertices)
+    if len(np.unique(v.astype(np.float32), axis=0)) == len(np.unique(v, axis=0)):
+        return pm, True  # vertices already shared in double precision (bodies touching): nothing to collapse
     from .cutting import to_manifold
 
     solid = to_manifold(pm, what=what)
