@@ -289,8 +289,8 @@ def _components(mesh):
 
 def _drop_empty_shells(mesh, *, floor: float, notes):
     """``mesh`` without its closed shells that enclose no volume (|volume| <= ``floor``: a flat sliver, a
-    shell folded onto itself). Left in, such a shell is nothing to print, yet its coincident faces survive
-    the cuts as zero-length edges that leave an exported part open once written in single precision."""
+    shell folded onto itself). Such a shell is nothing to print; left in, it goes into a part's file as a
+    body of its own (cycloidal's repaired mesh carried 45 of them)."""
     labels, volumes, _, _ = _components(mesh)
     empty = np.abs(volumes) <= floor
     if not empty.any() or empty.all():

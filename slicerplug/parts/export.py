@@ -217,8 +217,8 @@ def _export_impl(mesh, labels, origin, pitch, ups, out_dir, kind, profile, plate
             raise ExportError(f"part {i + 1} is not watertight after cutting")
         pm, open_in_single = _as_written(pm, what=f"part {i + 1}")
         if open_in_single:
-            warnings.append(f"part {i + 1}: vertices less than a micrometre apart coincide in the STL's single "
-                            "precision and leave edges of zero length (slicers repair such files on loading)")
+            warnings.append(f"part {i + 1} is open once written in the STL's single precision (vertices coincide "
+                            "there: bodies touching, or edges under a micrometre); slicers repair such files")
         name = f"part_{i + 1:02d}.stl"
         if out_dir is not None:
             atomic_write_bytes(out_dir / name, pm.export(file_type="stl"))

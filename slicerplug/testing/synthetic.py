@@ -28,8 +28,8 @@ import trimesh
 
 from slicerplug.testing.pymeval import best_pyramidality, candidate_ups, coverage_and_overlap, pyramidal_measures, pyramidality
 
-__all__ = ["GroundTruth", "FAMILIES_2D", "FAMILIES_3D", "generate", "random_2pd", "mushroom_mesh", "cube_mesh", "grooved_box",
-           "pyramidality", "pyramidal_measures", "best_pyramidality", "candidate_ups", "coverage_and_overlap",
+__all__ = ["GroundTruth", "FAMILIES_2D", "FAMILIES_3D", "generate", "random_2pd", "mushroom_mesh", "cube_mesh",
+           "grooved_box", "pyramidality", "pyramidal_measures", "best_pyramidality", "candidate_ups", "coverage_and_overlap",
            "random_rotation"]
 
 _SEGMENTS = 48  # circle segments of curved outlines
