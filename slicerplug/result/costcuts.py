@@ -268,15 +268,12 @@ class _Tree:
             h = verts @ n
             lo, hi = float(h.min()), float(h.max())
             for off in self._offsets(n, lo, hi):
-                above, below = leaf.solid.split_by_plane(tuple(float(v) for v in n), float(self.snap.offset(n, off)))
-                if min(above.volume(), below.volume()) < MIN_SHARE * self.volume:
+                cut = self._cut(leaf.solid, leaf.mask, n, off, h_x[:, q])
+                if cut is None:
                     continue
+                (below, above), masks = cut
                 bodies = (len(below.decompose()), len(above.decompose()))
                 if sum(bodies) > max_bodies:
-                    continue
-                up_side = h_x[:, q] > off
-                masks = (leaf.mask & ~up_side, leaf.mask & up_side)
-                if min(int(m.sum()) for m in masks) < MIN_SAMPLES:
                     continue
                 least = min((f[0] for f in found), default=np.inf)
                 sides = []
@@ -288,14 +285,28 @@ class _Tree:
                     if round(sides[0].support_mm3, 1) > least:
                         break  # one side alone needs more support than the best pair: no better
                 if len(sides) == 2:
-                    cut = _Split(plane=j, sides=tuple(sides))
-                    found.append((round(cut.support_mm3, 1), cut, n, off))
+                    split = _Split(plane=j, sides=tuple(sides))
+                    found.append((round(split.support_mm3, 1), split, n, off))
         if not found:
             return None
         least = min(f[0] for f in found)
-        _, cut, n, off = min((f for f in found if f[0] == least), key=lambda f: f[1].key(self.prof)[1])
+        _, split, n, off = min((f for f in found if f[0] == least), key=lambda f: f[1].key(self.prof)[1])
         self.plane_id(n, off)  # == j
-        return cut
+        return split
+
+    def _cut(self, solid, mask, n, off: float, h):
+        """``solid`` cut exactly by ``n . x = off`` where the export cuts it (snapped onto a flat face within a
+        voxel), its samples ``mask`` (n,) bool split at the plane itself (``h`` (n,): the samples' ``n . x``):
+        ``((below, above), (mask below, mask above))``, or None when a side holds under :data:`MIN_SHARE`
+        of the volume or :data:`MIN_SAMPLES` samples."""
+        above, below = solid.split_by_plane(tuple(float(v) for v in n), float(self.snap.offset(n, off)))
+        if min(above.volume(), below.volume()) < MIN_SHARE * self.volume:
+            return None
+        up_side = h > off
+        masks = (mask & ~up_side, mask & up_side)
+        if min(int(m.sum()) for m in masks) < MIN_SAMPLES:
+            return None
+        return (below, above), masks
 
     def _offsets(self, n, lo: float, hi: float) -> list[float]:
         """Plane offsets at FRACTIONS of [lo, hi]; along an axis moved halfway between sample layers."""
@@ -328,15 +339,12 @@ class _Tree:
         n = np.asarray(itf.normal, dtype=float)
         n = n / np.linalg.norm(n)
         off = float(itf.offset) / float(np.linalg.norm(itf.normal))
-        above, below = self.solid.split_by_plane(tuple(float(v) for v in n), float(self.snap.offset(n, off)))
-        if min(above.volume(), below.volume()) < MIN_SHARE * self.volume:
-            return None
-        up_side = self.x @ n > off
-        if min(int(up_side.sum()), int((~up_side).sum())) < MIN_SAMPLES:
+        cut = self._cut(self.solid, np.ones(len(self.x), dtype=bool), n, off, self.x @ n)
+        if cut is None:
             return None
         pid = self.plane_id(n, off)
         out = []
-        for k, (s, m) in enumerate(((below, ~up_side), (above, up_side))):
+        for k, (s, m) in enumerate(zip(*cut)):
             share = [int((p.mask & m).sum()) for p in seed.parts]
             up = np.asarray(seed.parts[int(np.argmax(share))].up, dtype=float)
             out.append(self._side(s, m, [up, -up], ((pid, k),), bodies=len(s.decompose())))
