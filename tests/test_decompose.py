@@ -172,6 +172,61 @@ def test_fewest_parts_by_bitmasks_agrees_with_cp_sat():
     assert hits >= 20
 
 
+def test_split_hint_is_a_cover_with_one_part_more_at_the_least_added_waste():
+    """The hint for part count l + 1: one chosen part replaced by two disjoint candidates whose union it
+    is, the pair that adds the least waste (checked against every pair); None when no chosen part splits."""
+    from itertools import combinations
+
+    from slicerplug.decompose import cover as cv
+
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(40):
+        B = int(rng.integers(4, 10))
+        members = np.concatenate([rng.random((int(rng.integers(5, 40)), B)) < 0.4, np.eye(B, dtype=bool)])
+        members = members[members.any(axis=1)]
+        waste = rng.integers(0, 50, len(members))
+        by_block = [np.flatnonzero(members[:, b]) for b in range(B)]
+        covers = cv.solve_covers(members, waste, max_parts=B)
+        bits = cv._block_bits(by_block, len(members))
+        for cover in covers:
+            hint = cv._split_hint(cover.chosen, bits, waste)
+            splits = [int(waste[a] + waste[b] - waste[c]) for c in cover.chosen
+                      for a, b in combinations(range(len(members)), 2)
+                      if not (members[a] & members[b]).any() and (members[a] | members[b] == members[c]).all()]
+            if not splits:
+                assert hint is None
+                continue
+            checked += 1
+            assert hint.sum() == cover.part_count + 1
+            assert (members[hint.astype(bool)].sum(axis=0) == 1).all()  # an exact cover
+            assert int(waste[hint.astype(bool)].sum()) - cover.waste == min(splits)
+    assert checked >= 30
+
+
+def test_cp_sat_covers_are_optimal_per_part_count():
+    """Each cover solve_covers returns is the least-waste exact cover with that many parts (every subset
+    of candidates enumerated), and a part count it skips has none; the solution hints change nothing."""
+    from itertools import combinations
+
+    rng = np.random.default_rng(8)
+    for _ in range(25):
+        B = int(rng.integers(3, 8))
+        members = np.concatenate([rng.random((int(rng.integers(4, 16)), B)) < 0.45, np.eye(B, dtype=bool)])
+        members = members[members.any(axis=1)]
+        waste = rng.integers(0, 30, len(members))
+        got = {c.part_count: c.waste for c in solve_covers(members, waste, max_parts=B)}
+        best = {}
+        for k in range(1, B + 1):
+            for combo in combinations(range(len(members)), k):
+                if (members[list(combo)].sum(axis=0) == 1).all():
+                    best[k] = min(best.get(k, np.inf), int(waste[list(combo)].sum()))
+        for k, w in got.items():
+            assert best[k] == w
+        stop = min((k for k, w in got.items() if w == 0), default=B)  # a waste-free cover ends the loop
+        assert {k for k in best if k <= stop} == set(got)
+
+
 def test_cover_mode_error_lists_choices():
     with pytest.raises(ValueError, match="exact"):
         solve_covers(np.ones((1, 1), bool), np.zeros(1), max_parts=1, mode="fuzzy")

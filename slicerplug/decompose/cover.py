@@ -10,10 +10,10 @@ gives the optimum per part count directly in both cases.
 
 One solve first finds the fewest parts any cover needs (``minimise sum_c x_c``; one or two parts are
 found by bitmask lookups first, :func:`_one_or_two`): part counts below it are not tried, since proving
-one by one that they have no cover was most of the solver's time; its cover starts the search at that
-part count. A cover that wastes nothing ends the loop (more parts
-cannot waste less). Blocks are ``AddExactlyOne`` / ``AddBoolOr`` constraints, which CP-SAT
-propagates natively (a linear ``sum == 1`` is slower to presolve).
+one by one that they have no cover was most of the solver's time. Its cover starts the search at that
+part count, and each optimum with one of its parts split in two starts the next (:func:`_split_hint`).
+A cover that wastes nothing ends the loop (more parts cannot waste less). Blocks are ``AddExactlyOne`` /
+``AddBoolOr`` constraints, which CP-SAT propagates natively (a linear ``sum == 1`` is slower to presolve).
 """
 from __future__ import annotations
 
@@ -66,10 +66,13 @@ def _solve_impl(members, waste, *, max_parts, mode, time_limit_s, seed, first_on
     if fewest is None:
         return covers
     lo, hint = fewest
+    bits = _block_bits(by_block, p)
     for l in range(lo, min(max_parts, B) + 1):
         model, x = _cover_model(by_block, p, mode)
         model.Add(sum(x) == l)
-        if l == int(hint.sum()):  # the fewest-parts cover is one with l parts: start from it
+        if covers and covers[-1].part_count == l - 1:
+            hint = _split_hint(covers[-1].chosen, bits, waste)  # the last cover with one part split in two
+        if hint is not None and l == int(hint.sum()):  # a cover with l parts: start from it
             for v, h in zip(x, hint.tolist()):
                 model.AddHint(v, h)
         model.Minimize(sum(int(w) * v for w, v in zip(waste, x)))
@@ -81,6 +84,47 @@ def _solve_impl(members, waste, *, max_parts, mode, time_limit_s, seed, first_on
             if first_only or covers[-1].waste == 0 and status == cp_model.OPTIMAL:
                 break  # a cover that wastes nothing: more parts cannot waste less
     return covers
+
+
+def _block_bits(by_block, p: int) -> list[int]:
+    """Each candidate's blocks as a bitmask (a Python int: any number of blocks): (p,) list."""
+    bits = [0] * p
+    for b, cands in enumerate(by_block):
+        for c in cands.tolist():
+            bits[c] |= 1 << b
+    return bits
+
+
+def _split_hint(chosen: np.ndarray, bits: list[int], waste: np.ndarray) -> np.ndarray | None:
+    """A cover with one part more than ``chosen``: the chosen candidate that two disjoint candidates
+    partition, split where that adds the least waste; (p,) 0/1, or None when no chosen part splits.
+
+    It is a solution hint for the next part count. On its own CP-SAT's linear relaxation reached the
+    optimum's bound within 0.3 s, but the first cover of exactly ``l`` parts took it a second more
+    (extruder_idler's 3126 candidates over 22 blocks: 1.3-1.8 s per part count, 0.2-0.3 s with this
+    hint; the same optima)."""
+    least = {}
+    for c, m in enumerate(bits):
+        if m not in least or waste[c] < waste[least[m]]:
+            least[m] = c
+    best = None
+    for c in chosen.tolist():
+        whole = bits[c]
+        for a, m in enumerate(bits):
+            if m & ~whole or m == whole or not m:
+                continue
+            b = least.get(whole ^ m)
+            if b is not None:
+                extra = int(waste[a]) + int(waste[b]) - int(waste[c])
+                if best is None or extra < best[0]:
+                    best = (extra, c, a, b)
+    if best is None:
+        return None
+    _, c, a, b = best
+    hint = np.zeros(len(bits), dtype=np.int64)
+    hint[chosen] = 1
+    hint[[c, a, b]] = (0, 1, 1)
+    return hint
 
 
 def _cover_model(by_block, p: int, mode: CoverMode):
