@@ -6,9 +6,10 @@ the fewest part count (part counts below it are not tried), that cover as the hi
 ``AddExactlyOne`` per block, stop at a zero-waste cover.
 
 The cover problems are captured from real runs of the pipeline (every ``solve_covers`` call of
-``decompose`` on each shape, default settings unless ``--samples``), then each is solved by both, in
-turn, with the same time limit and seed; the per-part-count wastes must agree (the current one may
-stop early after a zero-waste cover: part counts beyond it are not compared).
+``decompose`` on each shape, the BSP covers' included since 3bade85, default settings unless
+``--samples``), then each is solved by both, in turn, with the same time limit and seed; the
+per-part-count wastes must agree (the current one may stop early after a zero-waste cover: part counts
+beyond it are not compared).
 
     nice python benchmarks/cover_solver.py [--shapes examples/house.geojson,/tmp/spool.stl] [--samples N]
 
@@ -19,6 +20,13 @@ problems whose covers (part counts, wastes and chosen candidates) are identical,
 the same least waste per part count, "lower" those where the current parameters proved a lower waste.
 
     python benchmarks/cover_solver.py --against defaults --shapes meshes/extruder_idler.obj,meshes/frog_legs.obj
+
+``--against hint``: the same comparison against the current code without the split hint (each part
+count's solve started from the last optimum with one part split in two, :func:`cover._split_hint`, added
+in 3bade85).
+
+    R=/tmp/slicerplug-real-slicer/runs  # the real-slicer benchmark's scaled meshes
+    python benchmarks/cover_solver.py --against hint --shapes $R/extruder_idler/extruder_idler.stl,examples/mushroom.stl
 """
 from __future__ import annotations
 
@@ -80,11 +88,21 @@ def _default_params_solve(model, *, time_limit_s: float, seed: int):
     return solver, solver.Solve(model)
 
 
-def _against_defaults(specs, samples) -> None:
+def _no_split_hint(chosen, bits, waste):
+    """cover._split_hint as if it did not exist (until 3bade85): no hint beyond the fewest parts' cover."""
+    return None
+
+
+BEFORE = {"defaults": ("defaults", "_solve", _default_params_solve),  # --against: (column, cover's name, stand-in)
+          "hint": ("no split hint", "_split_hint", _no_split_hint)}
+
+
+def _against_before(specs, samples, against: str) -> None:
     from slicerplug.decompose import cover
     from slicerplug.decompose.cover import solve_covers
 
-    print("| shape | problems | largest (candidates × blocks) | defaults s | current s | ratio | same covers | same wastes | lower |")
+    label, name, before = BEFORE[against]
+    print(f"| shape | problems | largest (candidates × blocks) | {label} s | current s | ratio | same covers | same wastes | lower |")
     print("|---|---|---|---|---|---|---|---|---|")
     tot = np.zeros(6)
     for spec in specs:
@@ -93,15 +111,15 @@ def _against_defaults(specs, samples) -> None:
         same = wastes = lower = 0
         for members, waste, kw in probs:
             got = []
-            for k, solve in enumerate((_default_params_solve, cover._solve)):
-                real = cover._solve
-                cover._solve = solve
+            for k, fn in enumerate((before, getattr(cover, name))):
+                real = getattr(cover, name)
+                setattr(cover, name, fn)
                 try:
                     t = time.perf_counter()
                     res = solve_covers(members, waste, **kw)
                     secs[k] += time.perf_counter() - t
                 finally:
-                    cover._solve = real
+                    setattr(cover, name, real)
                 got.append([(c.part_count, c.waste, c.chosen.tolist()) for c in res])
             old, new = got
             same += old == new
@@ -139,6 +157,8 @@ def _capture(shape, samples):
     from slicerplug.decompose import pipeline
     from slicerplug.decompose.pipeline import Params, decompose
 
+    from slicerplug.decompose import bsp
+
     captured = []
     real = pipeline.solve_covers
 
@@ -146,11 +166,11 @@ def _capture(shape, samples):
         captured.append((np.array(members, dtype=bool), np.array(waste, dtype=np.int64), kw))
         return real(members, waste, **kw)
 
-    pipeline.solve_covers = spy
+    pipeline.solve_covers = bsp.solve_covers = spy  # the paper's covers and the BSP covers
     try:
         decompose(shape, slope_params(Params(samples=samples), shape.dimension))
     finally:
-        pipeline.solve_covers = real
+        pipeline.solve_covers = bsp.solve_covers = real
     return captured
 
 
@@ -160,11 +180,12 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--shapes", default=",".join(SHAPES))
     ap.add_argument("--samples", type=int, default=None)
-    ap.add_argument("--against", choices=("direct", "defaults"), default="direct",
-                    help="compare with the direct formulation (default) or with CP-SAT's default parameters")
+    ap.add_argument("--against", choices=("direct", *BEFORE), default="direct",
+                    help="compare with the direct formulation (default), CP-SAT's default parameters, or no "
+                         "split hint")
     args = ap.parse_args()
-    if args.against == "defaults":
-        _against_defaults(args.shapes.split(","), args.samples)
+    if args.against in BEFORE:
+        _against_before(args.shapes.split(","), args.samples, args.against)
         return
     print("| shape | problems | largest (candidates × blocks) | direct s | current s | ratio | same wastes |")
     print("|---|---|---|---|---|---|---|")
