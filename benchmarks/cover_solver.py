@@ -154,10 +154,8 @@ def _shape(spec: str):
 
 def _capture(shape, samples):
     from slicerplug.app import slope_params
-    from slicerplug.decompose import pipeline
+    from slicerplug.decompose import bsp, pipeline
     from slicerplug.decompose.pipeline import Params, decompose
-
-    from slicerplug.decompose import bsp
 
     captured = []
     real = pipeline.solve_covers

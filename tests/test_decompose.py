@@ -206,7 +206,7 @@ def test_split_hint_is_a_cover_with_one_part_more_at_the_least_added_waste():
 
 def test_cp_sat_covers_are_optimal_per_part_count():
     """Each cover solve_covers returns is the least-waste exact cover with that many parts (every subset
-    of candidates enumerated), and a part count it skips has none; the solution hints change nothing."""
+    of candidates enumerated), and a part count it skips has none, whatever cover each solve started from."""
     from itertools import combinations
 
     rng = np.random.default_rng(8)
