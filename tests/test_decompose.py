@@ -124,6 +124,28 @@ def test_sharpen_drops_even_directions_and_weak_bases():
         assert len(cells) == 3 and len(cell) == n  # base 0, base 1, and the dropped (all -1) samples
 
 
+def test_cells_are_the_distinct_vote_rows_in_lexicographic_order(monkeypatch):
+    """form_cells equals np.unique(votes, axis=0, return_inverse=True), by hash or, where rows collide on
+    their hash, by the fallback; a non-integer or 1-D matrix is refused."""
+    from slicerplug.decompose import voting
+
+    rng = np.random.default_rng(3)
+    for n, w, k in [(1, 1, 1), (50, 4, 3), (2000, 36, 200), (3000, 72, 900)]:
+        votes = rng.integers(-1, 30, size=(k, w))[rng.integers(0, k, n)]
+        want_votes, want_cell = np.unique(votes, axis=0, return_inverse=True)
+        for hashed in (True, False):
+            if not hashed:  # every row on one hash: the collision path
+                monkeypatch.setattr(voting, "_row_hash", lambda v: np.zeros(len(v), dtype=np.int64))
+            cell, cells = form_cells(votes)
+            assert np.array_equal(cells, want_votes) and np.array_equal(cell, want_cell.ravel())
+            assert np.array_equal(cells[cell], votes)
+        monkeypatch.undo()
+    with pytest.raises(ValueError, match="integer"):
+        form_cells(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="shape"):
+        form_cells(np.zeros(3, dtype=int))
+
+
 # ---------------------------------------------------------------- §4.4
 
 
