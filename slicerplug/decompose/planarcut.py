@@ -157,9 +157,12 @@ def _scan(dg: DirectionGrid, h: np.ndarray, offsets: np.ndarray, crit, reach, mi
     best = []
     halves = ((~above if within is None else within & ~above), above)  # below (part 0), above (part 1)
     for half, face_down in zip(halves, (-1.0, 1.0)):
-        cells = half[:, idx] & occ  # (c, H, ...) rows along +up
-        if cells.any():  # crop to the batch's cells: empty rows and columns add nothing, deficits are shift-free
-            cells = cells[(slice(None), *occupied_box(cells.any(axis=0)))]
+        union = half.any(axis=0)[idx] & occ  # (H, ...) the cells of the half at any of the offsets
+        if union.any():  # crop to the batch's cells: empty rows and columns add nothing, deficits are shift-free
+            box = tuple(occupied_box(union))  # gathered inside the box only: the whole raster per offset,
+            cells = half[:, idx[box]] & occ[box]  # gathered and reduced, was a fifth of the helix's scans
+        else:
+            cells = half[:, idx] & occ  # (c, H, ...) rows along +up, all empty
         d_up, _ = measure(cells)
         d_dn, _ = measure(cells[:, ::-1])
         # ties: the half stands on its cut face (flat, all on the bed), not on its far side
