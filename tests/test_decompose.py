@@ -76,6 +76,41 @@ def test_direction_grid_keeps_every_sample():
 # ---------------------------------------------------------------- §4.1
 
 
+def test_remainder_components_count_the_big_regions_left_by_each_run_set():
+    """capacity._remainder_components against a direct count (the run graph minus each set's runs, one
+    connected_components each), in one chunk and in chunks of a few copies."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from slicerplug.decompose import capacity as cap
+
+    rng = np.random.default_rng(2)
+    for _ in range(12):
+        nr = int(rng.integers(8, 60))
+        edges = np.unique(np.sort(rng.integers(0, nr, size=(int(rng.integers(nr, 3 * nr)), 2)), axis=1), axis=0)
+        edges = edges[edges[:, 0] != edges[:, 1]]
+        run_len = rng.integers(1, 6, nr).astype(float)
+        sets = [np.unique(rng.integers(0, nr, int(rng.integers(1, 6)))) for _ in range(int(rng.integers(1, 9)))]
+        p_run = np.concatenate(sets)
+        n_runs_in = np.array([len(x) for x in sets])
+        starts = np.concatenate([[0], np.cumsum(n_runs_in)[:-1]])
+        first = np.arange(len(sets))
+        min_cells = float(rng.integers(2, 12))
+        want = []
+        for x in sets:
+            alive = np.ones(nr, dtype=bool)
+            alive[x] = False
+            e = edges[alive[edges[:, 0]] & alive[edges[:, 1]]]
+            g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(nr, nr))
+            _, comp = connected_components(g, directed=False)
+            size = np.bincount(comp[alive], weights=run_len[alive], minlength=comp.max() + 1)
+            want.append(int((size >= min_cells).sum()))
+        for chunk in (10**6, 2 * nr):  # one chunk; two copies per chunk
+            got = cap._remainder_components(first, starts, n_runs_in, p_run, edges, run_len, nr, min_cells,
+                                            chunk_nodes=chunk)
+            assert got.tolist() == want
+
+
 def test_capacity_of_t_shape_bases():
     """Upright T (stem 2x6 under a 8x2 bar) along +y: stem bases cut off the two wings (part# = 4)."""
     occ, origin = rasterize_polygon(shapely.union(shapely.box(-1, 0, 1, 6), shapely.box(-4, 6, 4, 8)), 0.25)
