@@ -173,7 +173,7 @@ def _remainder_components(first, starts, n_runs_in, p_run, edges, run_len, nr, m
     n_sets = len(first)
     out = np.zeros(n_sets, dtype=np.int64)
     per_chunk = max(1, chunk_nodes // max(nr, 1))
-    index = np.int32 if per_chunk * nr < 2**31 - 1 else np.int64
+    index = np.int32 if per_chunk * max(nr, len(edges)) < 2**31 - 1 else np.int64  # nodes and edges per chunk
     order = np.argsort(edges[:, 0], kind="stable")  # edges by their first run: the copies' rows come sorted
     e0, e1 = edges[order, 0].astype(index), edges[order, 1].astype(index)
     for s0 in range(0, n_sets, per_chunk):

@@ -242,7 +242,7 @@ def _row_hash(votes: np.ndarray) -> np.ndarray:
 def _form_cells_impl(votes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The rows grouped by a hash of each (one integer sort, not a sort of rows), then checked equal
     within each group; the few distinct rows are then put in lexicographic order. Where two distinct rows
-    share a hash (never seen) it falls back to ``np.unique`` on the rows. Same result either way; 4-5x
+    share a hash it falls back to ``np.unique`` on the rows. Same result either way; 4-5x
     faster than ``np.unique(axis=0)`` on random 5000 x 72 and 10 000 x 128 matrices of 300 and 2000
     distinct rows (51 -> 10 ms, 128 -> 25 ms)."""
     if votes.size == 0:
