@@ -245,17 +245,15 @@ def _form_cells_impl(votes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     share a hash it falls back to ``np.unique`` on the rows. Same result either way; 4-5x
     faster than ``np.unique(axis=0)`` on random 5000 x 72 and 10 000 x 128 matrices of 300 and 2000
     distinct rows (51 -> 10 ms, 128 -> 25 ms)."""
-    if votes.size == 0:
-        cell_votes, cell_of_sample = np.unique(votes, axis=0, return_inverse=True)
-        return cell_of_sample.ravel(), cell_votes
-    _, first, group = np.unique(_row_hash(votes), return_index=True, return_inverse=True)
-    reps = votes[first]
-    if not (reps[group] == votes).all():  # a hash collision
-        cell_votes, cell_of_sample = np.unique(votes, axis=0, return_inverse=True)
-        return cell_of_sample.ravel(), cell_votes
-    order = np.lexsort(reps.T[::-1])  # column 0 the primary key
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    return rank[group.ravel()], reps[order]
+    if votes.size:
+        _, first, group = np.unique(_row_hash(votes), return_index=True, return_inverse=True)
+        reps = votes[first]
+        if (reps[group] == votes).all():  # no two distinct rows share a hash
+            order = np.lexsort(reps.T[::-1])  # column 0 the primary key
+            rank = np.empty_like(order)
+            rank[order] = np.arange(len(order))
+            return rank[group.ravel()], reps[order]
+    cell_votes, cell_of_sample = np.unique(votes, axis=0, return_inverse=True)  # empty, or a hash collision
+    return cell_of_sample.ravel(), cell_votes
 
 
