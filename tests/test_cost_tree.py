@@ -1,11 +1,8 @@
 """The greedy tree of cuts scored by the cost model (slicerplug.result.costcuts): its growth rule on stub
 leaves, and a known answer on a box whose grooves need one plane each."""
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
-from slicerplug.input.shape import shape_from_mesh
 from slicerplug.result import costcuts
 from slicerplug.result.costcuts import _Leaf, _Split, _Tree
 from slicerplug.testing.synthetic import grooved_box
@@ -72,25 +69,7 @@ def _grooved_cube(at=(7.3, 15.1, 22.7)):
     return grooved_box(30.0, [(axis, c - (15.0 if axis < 2 else 0.0)) for axis in range(3) for c in at])
 
 
-def ranked_costed_cuts(mesh, *, max_parts: int):
-    """``mesh`` decomposed at 3000 samples (no BSP), its costed cuts, and the Result ranking them against
-    the whole: (costed solutions, ranked Result)."""
-    from slicerplug.app import slope_params
-    from slicerplug.decompose.pipeline import Params, decompose
-    from slicerplug.result.ranking import rank_result
-    from slicerplug.result.summary import result_from_decomposition
-
-    assert mesh.is_volume
-    params = slope_params(Params(samples=3000, max_parts=max_parts, time_limit_s=2, bsp=False), 3)
-    decomp = decompose(shape_from_mesh(mesh), params)
-    found = costcuts.costed_cuts(decomp, mesh, max_parts=max_parts)
-    whole = next(s for s in decomp.alternatives if s.part_count == 1)
-    result = rank_result(result_from_decomposition(replace(decomp, alternatives=[whole, *found], best=whole),
-                                                   params=params), mesh, jobs=1)
-    return found, result
-
-
-def test_one_plane_per_groove_the_tree_finds_all_three():
+def test_one_plane_per_groove_the_tree_finds_all_three(ranked_costed_cuts):
     found, result = ranked_costed_cuts(_grooved_cube(), max_parts=6)
     assert [s.source for s in found] == ["planar_cut", "cut_pair", "cut_tree"]
     by = {a.source: a for a in result.alternatives}

@@ -143,9 +143,7 @@ def _grooved_box() -> trimesh.Trimesh:
     return grooved_box(20.0, ((2, 12.3), (0, 4.3), (1, -3.7)))
 
 
-def test_the_cost_model_finds_the_cut_the_voxels_cannot_see():
-    from test_cost_tree import ranked_costed_cuts
-
+def test_the_cost_model_finds_the_cut_the_voxels_cannot_see(ranked_costed_cuts):
     found, result = ranked_costed_cuts(_grooved_box(), max_parts=3)
     assert [s.source for s in found][:1] == ["planar_cut"]
     cut = next(a for a in result.alternatives if a.source == "planar_cut")

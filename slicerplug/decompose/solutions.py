@@ -133,7 +133,7 @@ def cut_solution(grid, cut, *, whole_waste, cell_vol, grids) -> Solution:
     """A :class:`~.planarcut.PlanarCut` as a solution: below the plane (up ``cut.ups[0]``) and above it
     (``cut.ups[1]``), each side one part per solid piece (:func:`plane_solution`)."""
     return plane_solution(grid, cut.above.astype(np.int32), cut.ups, lambda a, b: cut, whole_waste=whole_waste,
-                           cell_vol=cell_vol, grids=grids, source="planar_cut")
+                          cell_vol=cell_vol, grids=grids, source="planar_cut")
 
 
 def cut_pairs(grid, cuts: list, reach, grids, *, top: int = 2) -> list[CutPair]:
@@ -150,11 +150,11 @@ def cut_pair_solution(grid, pair: CutPair, *, whole_waste, cell_vol, grids) -> S
     two sides of the second cut, each one part per solid piece; interfaces on the two exact planes (the
     first between the half left whole and the rest, the second between its sides)."""
     return plane_solution(grid, pair.labels, pair.ups, lambda a, b: pair.second if {a, b} == {1, 2} else pair.first,
-                           whole_waste=whole_waste, cell_vol=cell_vol, grids=grids, source="cut_pair")
+                          whole_waste=whole_waste, cell_vol=cell_vol, grids=grids, source="cut_pair")
 
 
 def plane_solution(grid, sides: np.ndarray, ups: np.ndarray, plane_of, *, whole_waste, cell_vol, grids,
-                    source: str) -> Solution:
+                   source: str) -> Solution:
     """Samples split by exact planes into ``sides`` (n,) int, side i printed along ``ups[i]``, as a
     :class:`Solution` whose parts are the sides' solid pieces (:func:`.pieces.split_components`): the part
     count is the count of pieces to print and glue. ``plane_of(i, j)`` is the cut (``normal``, ``offset``)
