@@ -240,3 +240,67 @@ def test_the_strip_under_a_groove_ceiling_is_a_loop_per_layer():
     part = trimesh.boolean.difference([cube, groove], engine="manifold")
     sup = estimate(part, "prusa-mk4-pla", up=(0.0, 0.0, 1.0)).support_volume_mm3
     assert 90.0 < sup < 130.0
+
+
+def _no_step_rule(monkeypatch):
+    """The support model with the slope test on the triangles only (step 1b off)."""
+    monkeypatch.setattr(support_mod, "unsupported", lambda occ, reach_px: np.zeros_like(occ))
+
+
+def _tilted(mesh, angle_deg, axis):
+    m = mesh.copy()
+    m.apply_transform(trimesh.transformations.rotation_matrix(math.radians(angle_deg), axis))
+    m.apply_translation([0.0, 0.0, -m.bounds[0, 2]])
+    return m
+
+
+def test_a_tip_in_the_air_gets_a_column(monkeypatch):
+    """A cone pointing down, every face 70 deg steep, its tip 10 mm above the bed beside a cube: the slope
+    test sees nothing, the tip's first layer has nothing under it, and PrusaSlicer supports it."""
+    cube = trimesh.creation.box((10.0, 10.0, 10.0))
+    cube.apply_translation([0.0, 0.0, 5.0])
+    cone = trimesh.creation.cone(radius=3.0, height=3.0 * math.tan(math.radians(70.0)), sections=64)
+    cone.apply_transform(trimesh.transformations.rotation_matrix(math.pi, [1, 0, 0]))
+    cone.apply_translation([20.0, 0.0, 10.0 - cone.bounds[0, 2]])
+    m = trimesh.util.concatenate([cube, cone])
+    prof = load_profile("prusa-mk4-pla")
+    with_rule = estimate(m, prof, up=(0, 0, 1))
+    # a column at least the contact margin's disk wide, at the base density, from the bed to the tip
+    fs = float(flow_spacing_mm(prof.support_extrusion_width_mm, prof.layer_height_mm))
+    least = math.pi * 1.0 ** 2 * 9.0 * fs / (prof.support_spacing_mm + fs)
+    assert with_rule.support_volume_mm3 > least
+    _no_step_rule(monkeypatch)
+    assert estimate(m, prof, up=(0, 0, 1)).support_volume_mm3 == 0.0
+
+
+def test_a_disc_tilted_within_the_threshold_is_held_at_its_rim():
+    """A 24 x 4 mm disc tilted 44 deg: its faces are all steeper than the auto threshold (41.6 deg), but
+    where the rim meets the flat faces near the bottom the edge is shallower than the threshold and each
+    layer sticks out past the one below. PrusaSlicer 2.5 (this profile) prints 125 mm³ of support there,
+    the model 64 mm³ (it flags only what sticks out a whole pixel); the triangles' slope test alone found
+    none. Tilted about its own flat face's edge, a slab of the same angle has no such edge and needs none."""
+    prof = load_profile("prusa-mk4-pla")
+    disc = _tilted(trimesh.creation.cylinder(radius=12.0, height=4.0, sections=128), 44.0, [1, 0, 0])
+    assert 30.0 < estimate(disc, prof, up=(0, 0, 1)).support_volume_mm3 < 250.0
+    slab = _tilted(trimesh.creation.box((30.0, 30.0, 4.0)), 44.0, [1, 0, 0])
+    assert estimate(slab, prof, up=(0, 0, 1)).support_volume_mm3 == 0.0
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_steep_faces_stay_unsupported_in_any_placement(seed):
+    """Faces 3 deg steeper than the threshold need nothing, whatever their direction on the raster: the
+    leaning block (only its leaning face overhangs; its edges are as steep) and an upside-down cone frustum
+    (its rim is level with the top), turned about z and moved by fractions of a pixel."""
+    rng = np.random.default_rng(seed)
+    prof = load_profile("prusa-mk4-pla")
+    steep = prof.effective_threshold_deg + 3.0
+    r_top, h = 12.0, 10.0
+    r_bot = r_top - h / math.tan(math.radians(steep))
+    ring = np.linspace(0.0, 2 * math.pi, 96, endpoint=False)
+    pts = [(r * math.cos(a), r * math.sin(a), z) for r, z in ((r_bot, 0.0), (r_top, h)) for a in ring]
+    frustum = trimesh.convex.convex_hull(np.array(pts))
+    for mesh in (_leaning_block(steep), frustum):
+        m = mesh.copy()
+        m.apply_transform(trimesh.transformations.rotation_matrix(rng.uniform(0, 2 * math.pi), [0, 0, 1]))
+        m.apply_translation([*rng.uniform(0.0, 1.0, 2), 0.0])
+        assert estimate(m, prof, up=(0, 0, 1)).support_volume_mm3 == 0.0

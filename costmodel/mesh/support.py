@@ -5,6 +5,10 @@ Model (PrusaSlicer 2.5 semantics, "grid" style by default):
 1. **Contact**: the first layer above a down-facing surface flatter than the threshold
    (``overhang`` of :class:`~costmodel.mesh.slicer.LayerRaster`), optionally grown by ``CONTACT_MARGIN_MM``
    into free space.
+1b. **Unsupported**: also every pixel with nothing of the layer below within the slope's step per layer
+   (rounded up to whole pixels, on either axis), as PrusaSlicer's layer difference finds it: islands
+   starting in the air and convex edges shallower than the threshold between steep faces
+   (:func:`unsupported`).
 2. **Columns**: contacts are projected down layer by layer, leaving ``support_top_contact_mm`` of air
    under the model; a column ends where it meets the model (it is removed from the projection there)
    or on the bed; ``support_on_build_plate_only`` drops columns that end on the model.
@@ -132,11 +136,12 @@ def _support_impl(r: LayerRaster, prof) -> SupportResult:
     extra_bot_mm = n_bot_gap * h_nom - bot_gap_mm
     n_int_top = max(int(prof.support_interface_layers), 0)
     n_int_bot = max(int(prof.support_bottom_interface_layers_effective), 0)
+    step_mm = h_nom / np.tan(np.radians(max(prof.effective_threshold_deg, 1e-3)))
+    over = over | unsupported(occ, step_mm / p)
     if not prof.support_bridges and over.any():
         over = over & ~bridged(over, occ)
     contact = over
     if CONTACT_MARGIN_MM > 0 and over.any():
-        step_mm = h_nom / np.tan(np.radians(max(prof.effective_threshold_deg, 1e-3)))
         ks = np.flatnonzero(layer_counts(over))
         ks = ks[ks >= 1]
         below = dilate_layers(occ[ks - 1], min(step_mm, prof.support_xy_gap_mm) / p)
@@ -314,6 +319,51 @@ def _index_runs(idx: np.ndarray, line: int):
     first = np.flatnonzero(brk)
     last = np.append(first[1:] - 1, len(idx) - 1)
     return np.cumsum(brk) - 1, first, last
+
+
+def unsupported(occ: np.ndarray, step_px: float) -> np.ndarray:
+    """Pixels of each layer with no pixel of the layer below within ``ceil(step_px)`` pixels on either axis
+    (step 1b of the module docstring). step_px : the slope's step per layer at the threshold, in pixels.
+
+    PrusaSlicer's auto threshold asks for support where a layer sticks out more than half an external
+    perimeter beyond the one below, whatever made it stick out. The slope test on the triangles sees only
+    faces flatter than the threshold; this layer difference also catches what sticks out although every
+    face is steep enough: an island that starts in the air (a tip pointing down), and a convex edge
+    shallower than the threshold between two steep faces (the rim of a disc tilted 44 deg, a box turned
+    on an edge).
+
+    Why a square of half-width ``k = ceil(step_px)``: where a face within the threshold meets the layer
+    below, the layer below fills a half-plane ``n . x <= b`` (n a unit normal) and a new pixel centre c has
+    ``n . c <= b + step_px``; the square reaches ``k (|n_x| + |n_y|) >= k >= step_px`` along -n, so one of
+    its pixels lies in the half-plane and c is never flagged. (A disk of the same reach misses that along
+    the diagonals: turned 30-60 deg on the raster, a block leaning 3 deg steeper than the threshold came out
+    supported.) What sticks out more than one to 1.4 pixels (0.25-0.35 mm at the estimate's pitch) is
+    flagged; PrusaSlicer's own step is 0.225 mm.
+
+    Measured against PrusaSlicer 2.5 (prusa-mk4-pla, support mm^3, before -> with this step, PrusaSlicer):
+    a 24 x 4 mm disc tilted 44 deg 0 -> 64 (125); a 30 x 30 x 4 mm slab turned 30 deg and tilted 44 deg
+    0 -> 215 (570), turned 45 deg and tilted 48 deg 0 -> 515 (646); the slab tilted 44 deg about its own
+    edge 0 -> 0 (0); the cycloidal drive of the shared meshes (50 mm) resting on a hull face 663 -> 2423
+    (2585).
+
+    occ : (L, ny, nx) bool. Returns (L, ny, nx) bool, empty on layer 0 (it rests on the bed)."""
+    out = np.zeros_like(occ)
+    if occ.shape[0] < 2:
+        return out
+    k = max(int(np.ceil(step_px - 1e-9)), 1)
+    below = occ[:-1].copy()
+    for axis in (1, 2):  # separable: OR over a window of 2k + 1 along y, then along x
+        grown = below.copy()
+        n = below.shape[axis]
+        for t in range(1, min(k, n - 1) + 1):
+            lo = [slice(None)] * 3
+            hi = [slice(None)] * 3
+            lo[axis], hi[axis] = slice(0, n - t), slice(t, n)
+            grown[tuple(lo)] |= below[tuple(hi)]
+            grown[tuple(hi)] |= below[tuple(lo)]
+        below = grown
+    out[1:] = occ[1:] & ~below
+    return out
 
 
 def bridged(over: np.ndarray, occ: np.ndarray) -> np.ndarray:
