@@ -2,9 +2,10 @@
 
     python benchmarks/costmodel_vs_prusaslicer.py [--meshes DIR] [--profile NAME] [--jobs 2]
                                                   [--cache DIR] [--limit N] [--exclude A,B]
-                                                  [--orientations +z,-x] [--json OUT]
+                                                  [--orientations +z,-x,chosen] [--json OUT]
 
-For each mesh and each of the 6 axis orientations the mesh is placed exactly as ``costmodel.estimate``
+For each mesh and each of the 6 axis orientations (and, with ``chosen``, the orientation ``estimate``
+picks itself, which can rest the mesh on a hull face) the mesh is placed exactly as ``costmodel.estimate``
 places it (``up`` -> +z, resting on z = 0), written as STL and sliced with
 ``prusa-slicer --export-gcode --load X.ini`` where ``X.ini = to_prusaslicer_ini(profile)`` (supports on,
 auto, grid style). Support filament in the G-code = forward extrusion under ``;TYPE:Support material``
@@ -38,6 +39,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 ORIENTATIONS = {"+z": (0, 0, 1), "-z": (0, 0, -1), "+x": (1, 0, 0), "-x": (-1, 0, 0), "+y": (0, 1, 0), "-y": (0, -1, 0)}
+CHOSEN = "chosen"  # not an axis: the orientation costmodel.estimate chooses (up=None)
 SUPPORT_TYPES = ("Support material", "Support material interface")
 _E = re.compile(r"\sE(-?\d*\.?\d+)")
 _TIME = re.compile(r"(\d+)([dhms])")
@@ -129,8 +131,12 @@ def one_case(args) -> dict:
 
     prof = load_profile(profile_name)
     mesh, scale = load_mesh(path)
-    up = ORIENTATIONS[oname]
-    key = f"{Path(path).name}_{oname}_{profile_name}"
+    if oname == CHOSEN:  # the orientation estimate() picks itself; cached under that up
+        up = tuple(round(float(x), 5) for x in estimate(mesh, prof).up)
+        key = f"{Path(path).name}_{oname}{'_'.join(f'{x:+.5f}' for x in up)}_{profile_name}"
+    else:
+        up = ORIENTATIONS[oname]
+        key = f"{Path(path).name}_{oname}_{profile_name}"
     cached = Path(cache_dir) / f"{key}.json" if cache_dir else None
     if cached is not None and cached.exists():
         ps = json.loads(cached.read_text())
@@ -145,7 +151,8 @@ def one_case(args) -> dict:
     t0 = time.perf_counter()
     ours = estimate(mesh, prof, up=up)
     t_ours = time.perf_counter() - t0
-    return {"mesh": Path(path).name, "orientation": oname, "scale": scale, "triangles": len(mesh.faces),
+    return {"mesh": Path(path).name, "orientation": oname, "up": list(up), "scale": scale,
+            "triangles": len(mesh.faces),
             "ps": ps, "ours": {"support_mm": ours.support_filament_mm, "filament_mm": ours.filament_mm,
                                "time_s": ours.time_s, "wall_s": t_ours}}
 
@@ -156,7 +163,36 @@ def spearman(a, b) -> float:
     return float(spearmanr(a, b).statistic)
 
 
+def chosen_vs_axes(rows: list[dict]) -> dict:
+    """For meshes with a ``chosen`` row and axis rows: PrusaSlicer's support in the chosen orientation over
+    its least support on the axes measured (median ratio; meshes where the choice costs > 10 % more than
+    the best axis), the choices that are not axes, and the cost model's error there."""
+    by_mesh: dict[str, dict] = {}
+    for r in rows:
+        if "error" not in r["ps"]:
+            by_mesh.setdefault(r["mesh"], {})[r["orientation"]] = r
+    ratios, off_axis, off_err = [], 0, []
+    for m, rs in by_mesh.items():
+        axes = [r["ps"]["support_mm"] for o, r in rs.items() if o != CHOSEN]
+        if CHOSEN not in rs or not axes:
+            continue
+        c = rs[CHOSEN]
+        best = min(axes)
+        ratios.append(c["ps"]["support_mm"] / best if best > 0 else (1.0 if c["ps"]["support_mm"] == 0 else np.inf))
+        if max(abs(x) for x in c["up"]) < 0.9999:
+            off_axis += 1
+            if c["ps"]["support_mm"] >= 50:
+                off_err.append((c["ours"]["support_mm"] - c["ps"]["support_mm"]) / c["ps"]["support_mm"])
+    if not ratios:
+        return {}
+    return {"chosen_meshes": len(ratios), "chosen_off_axis": off_axis,
+            "chosen_over_best_axis_median": float(np.median(ratios)),
+            "chosen_worse_than_best_axis_by_10pct": int(sum(r > 1.1 for r in ratios)),
+            "chosen_off_axis_median_signed_err": float(np.median(off_err)) if off_err else float("nan")}
+
+
 def summarize(rows: list[dict]) -> dict:
+    rows = [r for r in rows if r["orientation"] != CHOSEN] or rows
     ok = [r for r in rows if "error" not in r["ps"]]
     ps_s = np.array([r["ps"]["support_mm"] for r in ok])
     our_s = np.array([r["ours"]["support_mm"] for r in ok])
@@ -188,7 +224,8 @@ def main(argv=None) -> int:
     ap.add_argument("--cache", default=None, help="folder caching PrusaSlicer results (reruns skip slicing)")
     ap.add_argument("--limit", type=int, default=0, help="first N meshes only")
     ap.add_argument("--exclude", default="", help="comma-separated mesh file names to skip")
-    ap.add_argument("--orientations", default=",".join(ORIENTATIONS), help="subset of +z,-z,+x,-x,+y,-y")
+    ap.add_argument("--orientations", default=",".join(ORIENTATIONS),
+                    help="subset of +z,-z,+x,-x,+y,-y,chosen (chosen: the orientation estimate() picks)")
     ap.add_argument("--json", default=None, help="write all rows + summary here")
     args = ap.parse_args(argv)
     if shutil.which("prusa-slicer") is None:
@@ -200,9 +237,9 @@ def main(argv=None) -> int:
     if args.limit:
         paths = paths[:args.limit]
     orients = [o.strip() for o in args.orientations.split(",") if o.strip()]
-    bad = [o for o in orients if o not in ORIENTATIONS]
+    bad = [o for o in orients if o not in ORIENTATIONS and o != CHOSEN]
     if bad:
-        ap.error(f"unknown orientation {bad[0]!r}; valid: {', '.join(ORIENTATIONS)}")
+        ap.error(f"unknown orientation {bad[0]!r}; valid: {', '.join(ORIENTATIONS)}, {CHOSEN}")
     tasks = [(str(p), o, args.profile, args.cache) for p in paths for o in orients]
     with ProcessPoolExecutor(max_workers=max(args.jobs, 1)) as pool:
         rows = list(pool.map(one_case, tasks))
@@ -216,7 +253,7 @@ def main(argv=None) -> int:
         err = (o["support_mm"] - ps["support_mm"]) / ps["support_mm"] if ps["support_mm"] >= 50 else float("nan")
         print(f"| {r['mesh']} | {r['orientation']} | {r['scale']:.3g} | {ps['support_mm']:.0f} | {o['support_mm']:.0f} | "
               f"{err:+.0%} | {ps['filament_mm']:.0f} | {o['filament_mm']:.0f} | {ps['time_s']} | {o['time_s']:.0f} |")
-    summary = summarize(rows)
+    summary = {**summarize(rows), **chosen_vs_axes(rows)}
     print()
     print("| metric | value |\n|---|---|")
     for k, v in summary.items():
