@@ -335,9 +335,9 @@ def unsupported(occ: np.ndarray, step_px: float) -> np.ndarray:
     Why a square of half-width ``k = ceil(step_px)``: where a face within the threshold meets the layer
     below, the layer below fills a half-plane ``n . x <= b`` (n a unit normal) and a new pixel centre c has
     ``n . c <= b + step_px``; the square reaches ``k (|n_x| + |n_y|) >= k >= step_px`` along -n, so one of
-    its pixels lies in the half-plane and c is never flagged. (A disk of the same reach misses that along
-    the diagonals: turned 30-60 deg on the raster, a block leaning 3 deg steeper than the threshold came out
-    supported.) What sticks out more than one to 1.4 pixels (0.25-0.35 mm at the estimate's pitch) is
+    its pixels lies in the half-plane and c is never flagged. (The 4-neighbour cross that
+    :func:`~costmodel.mesh.layerops.dilate_layers` uses at this reach misses the diagonals: turned 15-75 deg
+    on the raster, a block leaning 3 deg steeper than the threshold came out supported.) What sticks out more than one to 1.4 pixels (0.25-0.35 mm at the estimate's pitch) is
     flagged; PrusaSlicer's own step is 0.225 mm.
 
     Measured against PrusaSlicer 2.5 (prusa-mk4-pla, support mm^3, before -> with this step, PrusaSlicer):
