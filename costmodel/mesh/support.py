@@ -351,7 +351,7 @@ def unsupported(occ: np.ndarray, step_px: float) -> np.ndarray:
     if occ.shape[0] < 2:
         return out
     k = max(int(np.ceil(step_px - 1e-9)), 1)
-    below = occ[:-1].copy()
+    below = occ[:-1]  # read only: each pass ORs into a copy
     for axis in (1, 2):  # separable: OR over a window of 2k + 1 along y, then along x
         grown = below.copy()
         n = below.shape[axis]
