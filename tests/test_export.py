@@ -357,3 +357,26 @@ def test_bodies_touching_at_an_edge_are_reported_not_simplified():
     assert pm.is_watertight
     out, still_open = _as_written(pm, what="part 1")
     assert still_open and out is pm
+
+
+def test_the_ranking_costs_the_cut_parts_without_closing_them(monkeypatch):
+    """The ranking only costs an alternative's parts (nothing is written), so it skips the float32 closing:
+    the parts it costs are the cut's own, and the closing runs only where a part is written."""
+    import slicerplug.parts.export as export_mod
+    from costmodel import load_profile
+    from slicerplug.result.ranking import _cut_and_cost
+
+    mesh, labels, origin, pitch, ups = mushroom()
+    written = export_all(mesh, labels, origin, pitch, ups, None, connectors="none", plate=False)
+
+    def refuse(pm, *, what):
+        raise AssertionError(f"{what} closed for the ranking")
+
+    monkeypatch.setattr(export_mod, "_as_written", refuse)
+    raw = export_all(mesh, labels, origin, pitch, ups, None, connectors="none", plate=False, as_written=False)
+    assert [len(p.mesh.faces) for p in raw.parts] == [len(p.mesh.faces) for p in written.parts]
+    prof = load_profile("prusa-mk4-pla")
+    costs, flipped = _cut_and_cost(mesh.vertices, mesh.faces, labels, origin, pitch, ups, False, prof)
+    assert len(costs) == len(written.parts) and flipped == []
+    with pytest.raises(AssertionError, match="closed for the ranking"):
+        export_all(mesh, labels, origin, pitch, ups, None, connectors="none", plate=False)

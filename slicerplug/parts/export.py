@@ -121,7 +121,8 @@ def export_parts(mesh: trimesh.Trimesh, labels: np.ndarray, origin: np.ndarray, 
 
 def export_all(mesh: trimesh.Trimesh, labels: np.ndarray, origin: np.ndarray, pitch: float, ups: np.ndarray,
                out_dir: Path | None, *, connectors: str = "pins", profile: PrinterProfile | None = None,
-               plate: bool = True, clearance_mm: float | None = None, reporter=None) -> ExportResult:
+               plate: bool = True, clearance_mm: float | None = None, as_written: bool = True,
+               reporter=None) -> ExportResult:
     """Cut, orient, connect and write every part of a labelled mesh.
 
     mesh : closed input mesh (input frame, mm)
@@ -134,6 +135,11 @@ def export_all(mesh: trimesh.Trimesh, labels: np.ndarray, origin: np.ndarray, pi
     connectors : ``"pins"`` or ``"none"``
     clearance_mm : radial pin clearance; default the profile's ``connector_clearance_mm`` if it has
         one, else 0.15 mm
+    as_written : each part as an STL will hold it (closed in single precision by :func:`_as_written`,
+        edges collapsed within at most 10 µm where float32 would fold them). False keeps the cut's
+        double-precision parts, for callers that cost them and write nothing (the ranking; on the
+        cycloidal drive the closing attempts were 15 of its 45 s end to end); a written part differs from
+        its costed one only where the closing collapsed edges.
     """
     if not isinstance(mesh, trimesh.Trimesh):
         raise TypeError(f"mesh must be a trimesh.Trimesh, got {type(mesh).__name__}")
@@ -162,10 +168,11 @@ def export_all(mesh: trimesh.Trimesh, labels: np.ndarray, origin: np.ndarray, pi
         raise ValueError(f"clearance_mm must be >= 0, got {clearance_mm}")
     return _export_impl(mesh, labels, origin, float(pitch), ups[:k] / norms[:, None],
                         None if out_dir is None else Path(out_dir), kind,
-                        profile, plate, clearance_mm, reporter or Silent())
+                        profile, plate, clearance_mm, as_written, reporter or Silent())
 
 
-def _export_impl(mesh, labels, origin, pitch, ups, out_dir, kind, profile, plate, clearance_mm, rep) -> ExportResult:
+def _export_impl(mesh, labels, origin, pitch, ups, out_dir, kind, profile, plate, clearance_mm, as_written,
+                 rep) -> ExportResult:
     import time
 
     t0 = time.perf_counter()
@@ -215,7 +222,7 @@ def _export_impl(mesh, labels, origin, pitch, ups, out_dir, kind, profile, plate
         pm.apply_translation((0.0, 0.0, -dz))
         if not pm.is_watertight:
             raise ExportError(f"part {i + 1} is not watertight after cutting")
-        pm, open_in_single = _as_written(pm, what=f"part {i + 1}")
+        pm, open_in_single = _as_written(pm, what=f"part {i + 1}") if as_written else (pm, False)
         if open_in_single:
             warnings.append(f"part {i + 1} is open once written in the STL's single precision (vertices coincide "
                             "there: bodies touching, or edges under a micrometre); slicers repair such files")
@@ -244,7 +251,7 @@ def _export_impl(mesh, labels, origin, pitch, ups, out_dir, kind, profile, plate
     return ExportResult(parts, pins, plates, skipped, warnings, stats, len(cut.meshes), missing)
 
 
-SIMPLIFY_MM = (1e-3, 1e-2, 5e-2)  # tolerances tried, in turn, to collapse edges single precision would fold
+SIMPLIFY_MM = (1e-3, 1e-2)  # tolerances tried, in turn, to collapse edges single precision would fold
 
 
 def _as_written(pm: trimesh.Trimesh, *, what: str) -> tuple[trimesh.Trimesh, bool]:
@@ -253,9 +260,13 @@ def _as_written(pm: trimesh.Trimesh, *, what: str) -> tuple[trimesh.Trimesh, boo
     An STL stores float32 vertices, and a reader merges the ones that coincide there: two cut vertices a
     fraction of a micrometre apart (a cut through the end of a sliver) become one, and the part read back has
     edges of zero length. Such a part is simplified by manifold3d (edges collapsed within the first of
-    :data:`SIMPLIFY_MM` that closes it: the shape moves by at most 50 µm, a quarter of a layer, and flat faces
-    lose triangles); if none does, or if the part was open at coincident vertices already (two bodies
-    touching along an edge), it is returned unchanged with ``still_open`` True."""
+    :data:`SIMPLIFY_MM` that closes it: the shape moves by at most 10 µm, and flat faces lose triangles); if
+    none does, or if the part was open at coincident vertices already (two bodies touching along an edge),
+    it is returned unchanged with ``still_open`` True.
+
+    No 50 µm step: on the cycloidal drive's 2-part cover, the one part that only 50 µm closed (33560 -> 7958
+    triangles) printed with 900 mm³ of support in PrusaSlicer 2.5 where the part left open (PrusaSlicer
+    repairs it) printed with 653; the cuts of spice_bracket, which this closing is for, all close at 1 µm."""
     if _closed_in_single(pm):
         return pm, False
     v = np.asarray(pm.vertices)

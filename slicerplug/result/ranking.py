@@ -411,7 +411,8 @@ def _cut_and_cost(vertices, faces, labels, origin, pitch, ups, two_sided, prof):
     from ..parts.export import export_all
 
     whole = trimesh.Trimesh(vertices, faces, process=False)
-    res = export_all(whole, labels, origin, pitch, ups, None, connectors="none", profile=prof, plate=False)
+    res = export_all(whole, labels, origin, pitch, ups, None, connectors="none", profile=prof, plate=False,
+                     as_written=False)  # costed, never written: the float32 closing is the final export's
     by_index = {p.index: p.mesh for p in res.parts}
     parts = [by_index[i] for i in sorted(by_index)]
     if not parts or not all(_solid(x, whole) for x in parts):
