@@ -17,12 +17,17 @@ import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
-from .decompose.pipeline import Decomposition, Method, Params, decompose
+from typing import TYPE_CHECKING
+
+from .decompose.params import Method, Params
 from .fileio import atomic_dir
 from .input.shape import Shape, load_shape
 from .progress import Reporter, Silent
 from .result.model import Result
 from .result.ranking import RankBy
+
+if TYPE_CHECKING:  # the engine is imported where it runs (decompose_model), not by the command line
+    from .decompose.pipeline import Decomposition
 
 DEFAULT_RANK = RankBy.FEWEST_PARTS
 MAX_JOBS = 4  # default process count for ranking: the CPU count, at most this (memory: ~1 GiB each)
@@ -159,6 +164,8 @@ def decompose_model(source: str | Path | Shape, out_dir: str | Path, options: Op
         # the whole's orientation search (the ranking's longest job) on a second core beside the engine
         workers = RankingWorkers.start(shape.mesh, options.profile, jobs=options.jobs)
     try:
+        from .decompose.pipeline import decompose
+
         decomp = decompose(shape, params, progress=progress)
         return write_result(decomp, out_dir, params=params, export=options.export, connectors=options.connectors,
                             profile=options.profile, rank=options.rank, picture=options.picture, progress=progress,

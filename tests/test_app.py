@@ -148,6 +148,19 @@ def test_a_2d_run_imports_no_plotting_or_mesh_library(tmp_path):
     assert (tmp_path / "out" / "decomposition.png").stat().st_size > 1000
 
 
+def test_the_command_line_is_built_without_the_engine():
+    """``slicerplug --help`` / ``--version`` build every sub-command's parser, defaults included, without
+    importing the decomposition engine or its solvers (1.8 s before, 0.45 s without)."""
+    import subprocess
+    import sys
+
+    heavy = ("slicerplug.decompose.pipeline", "ortools", "sklearn", "scipy.sparse.linalg", "trimesh")
+    code = ("import sys; from slicerplug.cli import build_parser; build_parser(); "
+            f"print(sorted(m for m in {heavy!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["[]"]
+
+
 def test_ranking_workers_start_only_where_they_pay(monkeypatch):
     """The early workers start for two or more jobs on a whole big enough to repay a process start."""
     from costmodel.profiles import load_profile
