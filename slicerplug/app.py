@@ -16,7 +16,6 @@ import argparse
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-
 from typing import TYPE_CHECKING
 
 from .decompose.params import Method, Params

@@ -337,8 +337,9 @@ def unsupported(occ: np.ndarray, step_px: float) -> np.ndarray:
     ``n . c <= b + step_px``; the square reaches ``k (|n_x| + |n_y|) >= k >= step_px`` along -n, so one of
     its pixels lies in the half-plane and c is never flagged. (The 4-neighbour cross that
     :func:`~costmodel.mesh.layerops.dilate_layers` uses at this reach misses the diagonals: turned 15-75 deg
-    on the raster, a block leaning 3 deg steeper than the threshold came out supported.) What sticks out more than one to 1.4 pixels (0.25-0.35 mm at the estimate's pitch) is
-    flagged; PrusaSlicer's own step is 0.225 mm.
+    on the raster, a block leaning 3 deg steeper than the threshold came out supported.) What sticks out
+    more than one to 1.4 pixels (0.25-0.35 mm at the estimate's pitch) is flagged; PrusaSlicer's own step
+    is 0.225 mm.
 
     Measured against PrusaSlicer 2.5 (prusa-mk4-pla, support mm^3, before -> with this step, PrusaSlicer):
     a 24 x 4 mm disc tilted 44 deg 0 -> 64 (125); a 30 x 30 x 4 mm slab turned 30 deg and tilted 44 deg
