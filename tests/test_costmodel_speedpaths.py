@@ -91,6 +91,15 @@ def test_fast_dilation_equals_scipy_reference(radius_px):
         assert np.array_equal(layerops.dilate_layers(~mask, radius_px), _reference_dilate(~mask, radius_px))
 
 
+@pytest.mark.parametrize("half", [1, 2, 3, 6])
+def test_square_dilation_equals_scipy_reference(half):
+    """``square=True`` (the support model's layer difference): a (2 half + 1)^2 square, no disk."""
+    for _rng, mask in _random_masks(half, 12):
+        ref = ndimage.maximum_filter(mask.view(np.uint8), size=(1, 2 * half + 1, 2 * half + 1),
+                                     mode="constant").view(bool)
+        assert np.array_equal(layerops.dilate_layers(mask, half + 0.7, square=True), ref)
+
+
 def test_fast_dilation_many_layer_groups(monkeypatch):
     """Layers are processed in groups sized by _BLOCK_VOXELS: group edges must not leak."""
     monkeypatch.setattr(layerops, "_BLOCK_VOXELS", 700)

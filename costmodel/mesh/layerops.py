@@ -50,8 +50,9 @@ def _window_ors(src: np.ndarray, halves, stride: int, outs, scratch) -> None:
         np.logical_or(cur[:n - lo], cur[second:second + n - lo], out=out[lo:])
 
 
-def dilate_layers(mask: np.ndarray, radius_px: float) -> np.ndarray:
-    """Grow every layer of ``mask`` (L, ny, nx) by ~a disk of ``radius_px`` (in-plane only).
+def dilate_layers(mask: np.ndarray, radius_px: float, *, square: bool = False) -> np.ndarray:
+    """Grow every layer of ``mask`` (L, ny, nx) by ~a disk of ``radius_px`` (in-plane only), or with
+    ``square`` by the square of half-width ``floor(radius_px)`` (at least 1).
 
     The disk is approximated by the union of three rectangles (a wide, a tall and a square one
     inscribed in it, :func:`_disk_rectangles`; radius under 2: the 4-neighbour cross), each a separable
@@ -68,7 +69,10 @@ def dilate_layers(mask: np.ndarray, radius_px: float) -> np.ndarray:
     out = np.empty_like(mask)
     if out.size == 0:
         return out
-    rects = ((0, 1), (1, 0)) if r == 1 else _disk_rectangles(radius_px)  # r <= 1: the 4-neighbour cross
+    if square:
+        rects = ((r, r),)
+    else:
+        rects = ((0, 1), (1, 0)) if r == 1 else _disk_rectangles(radius_px)  # r <= 1: the 4-neighbour cross
     pitch = nx + r  # row pitch of the flat layout
     rows = ny + r  # rows per layer block
     block = rows * pitch

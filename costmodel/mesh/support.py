@@ -352,18 +352,7 @@ def unsupported(occ: np.ndarray, step_px: float) -> np.ndarray:
     if occ.shape[0] < 2:
         return out
     k = max(int(np.ceil(step_px - 1e-9)), 1)
-    below = occ[:-1]  # read only: each pass ORs into a copy
-    for axis in (1, 2):  # separable: OR over a window of 2k + 1 along y, then along x
-        grown = below.copy()
-        n = below.shape[axis]
-        for t in range(1, min(k, n - 1) + 1):
-            lo = [slice(None)] * 3
-            hi = [slice(None)] * 3
-            lo[axis], hi[axis] = slice(0, n - t), slice(t, n)
-            grown[tuple(lo)] |= below[tuple(hi)]
-            grown[tuple(hi)] |= below[tuple(lo)]
-        below = grown
-    out[1:] = occ[1:] & ~below
+    out[1:] = occ[1:] & ~dilate_layers(occ[:-1], k, square=True)
     return out
 
 
