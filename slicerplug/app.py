@@ -150,8 +150,10 @@ def decompose_model(source: str | Path | Shape, out_dir: str | Path, options: Op
     3D meshes also get the slope-aware covers with the printable slope of ``options.profile`` unless
     ``strict_pyramidal`` or ``params.slope_deg`` is set.
     """
+    from .decompose.pipeline import decompose  # here, not at import: the command line does not need it
+
     progress = progress or Silent()
-    t0 = time.perf_counter()
+    t0 = time.perf_counter()  # after the engine's import, as timing_s always was
     progress.stage("loading")
     shape = source if isinstance(source, Shape) else load_shape(source)
     params = slope_params(options.params, shape.dimension, profile=options.profile,
@@ -163,8 +165,6 @@ def decompose_model(source: str | Path | Shape, out_dir: str | Path, options: Op
         # the whole's orientation search (the ranking's longest job) on a second core beside the engine
         workers = RankingWorkers.start(shape.mesh, options.profile, jobs=options.jobs)
     try:
-        from .decompose.pipeline import decompose
-
         decomp = decompose(shape, params, progress=progress)
         return write_result(decomp, out_dir, params=params, export=options.export, connectors=options.connectors,
                             profile=options.profile, rank=options.rank, picture=options.picture, progress=progress,
