@@ -149,7 +149,7 @@ def one_case(args) -> dict:
             cached.parent.mkdir(parents=True, exist_ok=True)
             cached.write_text(json.dumps(ps))
     t0 = time.perf_counter()
-    ours = estimate(mesh, prof, up=up)
+    ours = estimate(mesh, prof, up=up)  # for ``chosen`` too: at the rounded up PrusaSlicer sliced, one orientation
     t_ours = time.perf_counter() - t0
     return {"mesh": Path(path).name, "orientation": oname, "up": list(up), "scale": scale,
             "triangles": len(mesh.faces),

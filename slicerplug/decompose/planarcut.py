@@ -158,11 +158,11 @@ def _scan(dg: DirectionGrid, h: np.ndarray, offsets: np.ndarray, crit, reach, mi
     halves = ((~above if within is None else within & ~above), above)  # below (part 0), above (part 1)
     for half, face_down in zip(halves, (-1.0, 1.0)):
         union = half.any(axis=0)[idx] & occ  # (H, ...) the cells of the half at any of the offsets
-        if union.any():  # crop to the batch's cells: empty rows and columns add nothing, deficits are shift-free
-            box = tuple(occupied_box(union))  # gathered inside the box only: the whole raster per offset,
-            cells = half[:, idx[box]] & occ[box]  # gathered and reduced, was a fifth of the helix's scans
-        else:
-            cells = half[:, idx] & occ  # (c, H, ...) rows along +up, all empty
+        # crop to the batch's cells (empty rows and columns add nothing, deficits are shift-free) and gather
+        # inside that box only: the whole raster per offset, gathered and reduced, was a fifth of the
+        # helix's scans
+        box = tuple(occupied_box(union)) if union.any() else (slice(None),) * union.ndim
+        cells = half[:, idx[box]] & occ[box]  # (c, H', ...) rows along +up
         d_up, _ = measure(cells)
         d_dn, _ = measure(cells[:, ::-1])
         # ties: the half stands on its cut face (flat, all on the bed), not on its far side
